@@ -1,0 +1,96 @@
+"""The single place where user-supplied arrays are converted and checked."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import DimensionError, ParameterError
+
+FloatArray = NDArray[np.float64]
+
+
+def as_vector(
+    value: ArrayLike, n: int, name: str, *, broadcast: bool = True, allow_inf: bool = False
+) -> FloatArray:
+    """Return ``value`` as a read-only float vector of length ``n``.
+
+    Args:
+        value: Scalar or sequence.
+        n: Expected length.
+        name: Name used in error messages.
+        broadcast: Whether a scalar is repeated ``n`` times.
+        allow_inf: Whether +-inf entries are accepted (e.g. "no limit").
+
+    Raises:
+        DimensionError: If the length is not ``n``.
+        ParameterError: If an entry is not finite.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name}={value!r} is not numeric; expected {n} numbers") from exc
+    if arr.ndim == 0 and broadcast:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise DimensionError(
+            f"{name} has shape {arr.shape}, expected ({n},): give one value per joint "
+            f"({n} joints)"
+        )
+    bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
+    if np.any(bad):
+        raise ParameterError(f"{name}={arr.tolist()} contains non-finite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def as_positive_vector(
+    value: ArrayLike,
+    n: int,
+    name: str,
+    *,
+    allow_zero: bool = False,
+    allow_inf: bool = False,
+    unit: str = "",
+) -> FloatArray:
+    """Like :func:`as_vector`, and every entry must be positive (or zero if allowed)."""
+    arr = as_vector(value, n, name, allow_inf=allow_inf)
+    bad = arr < 0 if allow_zero else arr <= 0
+    if np.any(bad):
+        what = "non-negative" if allow_zero else "positive"
+        unit_txt = f" [{unit}]" if unit else ""
+        raise ParameterError(
+            f"{name}={arr.tolist()}{unit_txt}: entries {np.flatnonzero(bad).tolist()} must be "
+            f"{what}; fix the parameter file or the command-line value"
+        )
+    return arr
+
+
+def as_square(value: ArrayLike, n: int, name: str) -> FloatArray:
+    """Return ``value`` as a read-only float ``(n, n)`` matrix."""
+    arr = np.array(value, dtype=float)
+    if arr.shape != (n, n):
+        raise DimensionError(f"{name} has shape {arr.shape}, expected ({n}, {n})")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} contains non-finite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def parse_float_list(text: str, name: str) -> list[float]:
+    """Parse ``"1,2.5,3"`` into floats, with an error that names the flag."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError as exc:
+        raise ParameterError(
+            f"{name}={text!r} is not a comma-separated list of numbers, e.g. 7.0,2.4"
+        ) from exc
+
+
+def frozen(arr: Sequence[float] | FloatArray) -> FloatArray:
+    """Return a read-only float copy of ``arr``."""
+    out = np.array(arr, dtype=float)
+    out.setflags(write=False)
+    return out

@@ -1,0 +1,521 @@
+"""Experiments: configuration (TOML), the reference single-run simulation, and results.
+
+An experiment file::
+
+    robot = "paper-sim"          # bundled name or path to a .toml/.urdf
+    duration = 10.0              # [s]
+    substeps = 2                 # RK4 plant steps per controller sample
+
+    [sea]                        # optional overrides of the robot's SEA parameters
+    stiffness = [400.0, 400.0]
+
+    [seed]
+    epsilon = 1e-3               # [rad/s]
+    direction = [1.0, 1.0]       # or "mode1", "mode2", ...
+
+    [schedule]
+    transition = "quarter-period"    # or seconds, or "step"
+    [[schedule.phase]]
+    name = "excite"
+    xi = -0.297
+    until_amplitude = 0.5
+    ...
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._validation import FloatArray, as_vector
+from .controller import motor_torque
+from .errors import ConfigurationError, ParameterError
+from .generator import DesiredTrajectory, Seed, TrajectoryGenerator
+from .metrics import (
+    Metrics,
+    eigenvalue_variation,
+    motion_embodiment,
+    motor_energy,
+    stiffness_embodiment,
+    sustain_window,
+    window_mask,
+)
+from .model import SeaRobot
+from .plant import FlexibleJointPlant
+from .robots import load_robot, read_toml
+from .schedule import DampingSchedule
+from .shaping import Shaping, first_eigenvalue_batch, motor_loop_margin, shape_robot
+
+#: SEA parameters an experiment may override.
+OVERRIDABLE = ("stiffness", "damping", "motor_inertia", "kp", "kd", "rate_hz", "q_star",
+               "deflection_limit", "torque_limit")
+
+#: Default excitation amplitude targets [rad] of the bundled robots.
+DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """Everything that defines one run; ``Experiment.from_toml(path)`` reproduces a run exactly.
+
+    Attributes:
+        robot: Bundled name or path to a parameter/URDF file.
+        sea: Overrides of SEA parameters (keys of :data:`OVERRIDABLE`).
+        schedule: Damping schedule (``None`` = the default excite-sustain-stop).
+        seed: Initial velocity seed.
+        duration: Run length [s].
+        substeps: RK4 plant steps per controller sample.
+        mode: Intrinsic mode that sets lambda0.
+        lambda0: Explicit lambda0 [1/s^2] (overrides ``mode``).
+        passive: Run the plant alone with tau_m = 0.
+        initial_q: Passive runs: initial link positions (default q*).
+        initial_theta: Passive runs: initial motor positions (default 0, or theta* with gravity).
+        feedforward: How the feed-forward is held: "average" or "sample" (see
+            :func:`held_feedforward`).
+    """
+
+    robot: str = "paper-sim"
+    sea: dict[str, Any] = field(default_factory=dict)
+    schedule: DampingSchedule | None = None
+    seed: Seed = Seed(direction=(1.0, 1.0))
+    duration: float = 10.0
+    substeps: int = 2
+    mode: int = 0
+    lambda0: float | None = None
+    passive: bool = False
+    initial_q: tuple[float, ...] | None = None
+    initial_theta: tuple[float, ...] | None = None
+    feedforward: str = "average"
+
+    def __post_init__(self) -> None:
+        unknown = set(self.sea) - set(OVERRIDABLE)
+        if unknown:
+            raise ConfigurationError(
+                f"[sea] overrides {sorted(unknown)} are not supported; choose from {list(OVERRIDABLE)}"
+            )
+        if not np.isfinite(self.duration) or self.duration <= 0:
+            raise ConfigurationError(f"duration={self.duration!r} must be a positive number of seconds")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
+
+    # ------------------------------------------------------------------ files
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Experiment:
+        """Read an experiment file."""
+        return cls.from_mapping(read_toml(Path(path), "experiment file"))
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any]) -> Experiment:
+        """Build from a parsed experiment file."""
+        data = dict(data)
+        known = {"robot", "sea", "schedule", "seed", "duration", "substeps", "mode", "lambda0",
+                 "passive", "initial_q", "initial_theta", "feedforward"}
+        extra = set(data) - known
+        if extra:
+            raise ConfigurationError(f"experiment file: unknown keys {sorted(extra)}; known: {sorted(known)}")
+        if "schedule" in data:
+            data["schedule"] = DampingSchedule.from_mapping(data["schedule"])
+        if "seed" in data:
+            s = dict(data["seed"])
+            d = s.get("direction", "mode1")
+            if isinstance(d, str):
+                if not d.startswith("mode") or not d[4:].isdigit():
+                    raise ConfigurationError(f"seed direction {d!r}: use a list of numbers or 'mode1', 'mode2', ...")
+                d = None if d == "mode1" else int(d[4:]) - 1
+            data["seed"] = Seed(float(s.get("epsilon", 1e-3)), d)
+        for key in ("initial_q", "initial_theta"):
+            if data.get(key) is not None:
+                data[key] = tuple(float(x) for x in data[key])
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain representation (what ``summary.json`` records and ``to_toml`` writes)."""
+        out: dict[str, Any] = {
+            "robot": self.robot,
+            "duration": self.duration,
+            "substeps": self.substeps,
+            "mode": self.mode,
+            "passive": self.passive,
+            "feedforward": self.feedforward,
+            "seed": self.seed.to_dict(),
+            "sea": {k: (list(np.atleast_1d(v).astype(float)) if k != "rate_hz" else float(v))
+                    for k, v in self.sea.items()},
+        }
+        if isinstance(out["seed"]["direction"], int):
+            out["seed"]["direction"] = f"mode{out['seed']['direction'] + 1}"
+        if self.schedule is not None:
+            out["schedule"] = self.schedule.to_dict()
+        if self.lambda0 is not None:
+            out["lambda0"] = self.lambda0
+        for key in ("initial_q", "initial_theta"):
+            if getattr(self, key) is not None:
+                out[key] = list(getattr(self, key))
+        return out
+
+    def to_toml(self, path: str | Path) -> None:
+        """Write an experiment file that reproduces this experiment."""
+        import tomli_w
+
+        Path(path).write_text(tomli_w.dumps(self.to_dict()))
+
+    def replace(self, **changes: Any) -> Experiment:
+        """Copy with fields changed; ``sea`` entries are merged into the existing overrides."""
+        if "sea" in changes:
+            changes["sea"] = {**self.sea, **changes["sea"]}
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------- resolution
+    def load_robot(self) -> SeaRobot:
+        """The robot with this experiment's SEA overrides applied."""
+        robot = load_robot(self.robot)
+        if self.sea:
+            changes: dict[str, Any] = {}
+            for k, v in self.sea.items():
+                if k == "rate_hz":
+                    changes[k] = float(v)
+                elif k == "kd" and (v is None or v == "critical"):
+                    changes[k] = None
+                else:
+                    changes[k] = as_vector(v, robot.n, k)
+            robot = robot.replace(**changes)
+        return robot
+
+    def resolved_schedule(self) -> DampingSchedule:
+        """The schedule, or the robot's default excite-sustain-stop schedule."""
+        if self.schedule is not None:
+            return self.schedule
+        amp = DEFAULT_AMPLITUDE.get(self.robot, 0.2)
+        return DampingSchedule.excite_sustain_stop(amplitude=amp)
+
+
+@dataclass
+class ExperimentResult:
+    """Time series and summary of one run.
+
+    Attributes:
+        t: Sample times [s], (T,).
+        q, dq, theta, dtheta: Plant state at the samples, (T, n) each.
+        desired: The generator's trajectory (``None`` for passive runs).
+        tau_m: Motor torque held over each sample period [Nm], (T, n) (zeros when passive).
+        lambda1: First intrinsic eigenvalue along the run, lambda_1(K_eff, M(q(t))), (T,).
+        summary: The numbers of ``summary.json``.
+    """
+
+    t: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    theta: FloatArray
+    dtheta: FloatArray
+    tau_m: FloatArray
+    lambda1: FloatArray
+    summary: dict[str, Any]
+    desired: DesiredTrajectory | None = None
+
+    @property
+    def alpha(self) -> float:
+        """Motion embodiment (eq. 24)."""
+        return float(self.summary["alpha"])
+
+    @property
+    def beta(self) -> float:
+        """Stiffness embodiment (eq. 23)."""
+        return float(self.summary["beta"])
+
+    def arrays(self) -> dict[str, FloatArray]:
+        """The arrays written to ``trajectory.npz``."""
+        out = {"t": self.t, "q": self.q, "dq": self.dq, "theta": self.theta,
+               "dtheta": self.dtheta, "lambda1": self.lambda1}
+        if self.desired is not None:
+            d = self.desired
+            out.update(q_d=d.q_d, dq_d=d.dq_d, ddq_d=d.ddq_d, theta_d=d.theta_d,
+                       dtheta_d=d.dtheta_d, ddtheta_d=d.ddtheta_d, tau_d=d.tau_d,
+                       tau_m=self.tau_m, xi=d.xi, amplitude=d.amplitude,
+                       phase_index=d.phase_index.astype(float))
+        return out
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``trajectory.npz`` and ``summary.json`` into ``out_dir`` (atomically each)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / "trajectory.npz", lambda f: np.savez_compressed(f, **self.arrays()))
+        atomic_write(out / "summary.json",
+                     lambda f: f.write(json.dumps(self.summary, indent=2, default=_json).encode()))
+        return out
+
+    @classmethod
+    def load(cls, out_dir: str | Path) -> ExperimentResult:
+        """Read a result directory written by :meth:`save` (desired signals partially)."""
+        out = Path(out_dir)
+        with np.load(out / "trajectory.npz") as z:
+            a = {k: z[k] for k in z.files}
+        summary = json.loads((out / "summary.json").read_text())
+        desired = None
+        if "q_d" in a:
+            n = a["q"].shape[1]
+            nan = np.full_like(a["q"], np.nan)
+            desired = DesiredTrajectory(
+                t=a["t"], q_d=a["q_d"], dq_d=a["dq_d"], ddq_d=a.get("ddq_d", nan), dddq_d=nan,
+                tau_d=a.get("tau_d", nan), dtau_d=nan, theta_d=a["theta_d"],
+                dtheta_d=a["dtheta_d"], ddtheta_d=a.get("ddtheta_d", nan),
+                xi=a.get("xi", np.zeros((len(a["t"]), n))), dxi=nan,
+                amplitude=a.get("amplitude", np.zeros(len(a["t"]))),
+                phase_index=a.get("phase_index", np.zeros(len(a["t"]))).astype(np.int64),
+                phase_spans=[tuple(s) for s in summary.get("phases", [])],  # type: ignore[misc]
+                lambda0=float(summary.get("lambda0", np.nan)),
+            )
+        return cls(t=a["t"], q=a["q"], dq=a["dq"], theta=a["theta"], dtheta=a["dtheta"],
+                   tau_m=a.get("tau_m", np.zeros_like(a["q"])), lambda1=a.get("lambda1", np.zeros(len(a["t"]))),
+                   summary=summary, desired=desired)
+
+
+def _json(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {type(obj)}")
+
+
+def atomic_write(path: Path, write: Any) -> None:
+    """Write a file through a temporary file in the same folder and an atomic rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+# ---------------------------------------------------------------------- running
+def held_feedforward(robot: SeaRobot, desired: DesiredTrajectory, feedforward: str) -> FloatArray:
+    """Feed-forward B ddtheta_d + tau_v held over each sample period, shape (T, n).
+
+    ``"sample"`` holds the value at the sample instant t_k (a plain ZOH: its half-sample lag
+    excites the lightly damped links). ``"average"`` (default) holds the trapezoidal mean over
+    [t_k, t_k+1], available because the desired trajectory is computed ahead of the plant;
+    it removes the lag to first order and lowers the link tracking error about 5x on paper-hw.
+    """
+    ff = robot.params.motor_inertia * desired.ddtheta_d + desired.tau_d
+    if feedforward == "sample":
+        return ff
+    if feedforward != "average":
+        raise ConfigurationError(f"feedforward={feedforward!r}: expected 'average' or 'sample'")
+    held = np.array(ff)
+    held[:-1] = 0.5 * (ff[:-1] + ff[1:])
+    return held
+
+
+def simulate_closed_loop(
+    robot: SeaRobot, desired: DesiredTrajectory, substeps: int, feedforward: str = "average"
+) -> tuple[FloatArray, FloatArray]:
+    """Reference closed loop: PD + feed-forward sampled at the rate, ZOH, RK4 plant.
+
+    The plant starts in the generator's initial state (q_d, dq_d, theta_d, dtheta_d)(0).
+    See :func:`held_feedforward` for ``feedforward``.
+
+    Returns:
+        ``(x, tau_m)``: states (T, 4n) at the samples and the torque held after each sample.
+    """
+    plant = FlexibleJointPlant(robot)
+    n = robot.n
+    T = len(desired.t)
+    dt = float(desired.t[1] - desired.t[0])
+    xs = np.empty((T, 4 * n))
+    taus = np.empty((T, n))
+    x = np.concatenate((desired.q_d[0], desired.dq_d[0], desired.theta_d[0], desired.dtheta_d[0]))
+    p = robot.params
+    ff = held_feedforward(robot, desired, feedforward)
+    zero = np.zeros(n)
+    for k in range(T):
+        xs[k] = x
+        # eq. (19) with the feed-forward B ddtheta_d + tau_v replaced by its held value
+        tau = motor_torque(p, x[2 * n : 3 * n], x[3 * n :], desired.theta_d[k],
+                           desired.dtheta_d[k], zero, ff[k])
+        taus[k] = tau
+        if k + 1 < T:
+            x = plant.advance(x, tau, dt, substeps, k * dt)
+    return xs, taus
+
+
+def limit_report(robot: SeaRobot, t: FloatArray, q: FloatArray, theta: FloatArray,
+                 tau_m: FloatArray) -> dict[str, Any]:
+    """Which of the paper's limits were exceeded: spring deflection, motor torque, joint range."""
+    p = robot.params
+    lo = np.asarray(robot.model.lowerPositionLimit, float)
+    hi = np.asarray(robot.model.upperPositionLimit, float)
+    checks = {
+        "spring_deflection": (np.abs(theta - q), p.deflection_limit),
+        "motor_torque": (np.abs(tau_m), p.torque_limit),
+        "joint_range": (np.maximum(lo[None] - q, q - hi[None]), np.zeros(robot.n)),
+    }
+    report: dict[str, Any] = {}
+    for name, (value, limit) in checks.items():
+        over = value > limit[None]
+        hit = np.flatnonzero(over.any(axis=1))
+        report[name] = {
+            "max": value.max(axis=0).tolist(),
+            "limit": [float(x) if np.isfinite(x) else None for x in limit],
+            "exceeded": bool(hit.size),
+            "first_time": float(t[hit[0]]) if hit.size else None,
+            "joints": np.flatnonzero(over.any(axis=0)).tolist(),
+        }
+    report["exceeded"] = [k for k in checks if report[k]["exceeded"]]
+    return report
+
+
+def evaluate(robot: SeaRobot, shaping: Shaping, t: FloatArray, q: FloatArray, dq: FloatArray,
+             theta: FloatArray, dtheta: FloatArray, tau_m: FloatArray,
+             desired: DesiredTrajectory) -> tuple[Metrics, FloatArray]:
+    """Compute the SPEC §7 metrics and the lambda_1(q(t)) series of a controlled run."""
+    M_q = mass_matrices(robot, q)
+    lambda1 = first_eigenvalue_batch(shaping.K_eff, M_q)
+    window = sustain_window(t, desired.phase_spans, shaping.period, desired.ramp)
+    w = window_mask(t, window)
+    M_d = mass_matrices(robot, desired.q_d[w])
+    energy, energy_abs = motor_energy(t, tau_m, dtheta)
+    metrics = Metrics(
+        alpha=motion_embodiment(t[w], dq[w], dtheta[w]),
+        beta=stiffness_embodiment(t[w], robot.params.stiffness, shaping.lambda0 * M_d),
+        eigenvalue_variation=eigenvalue_variation(lambda1[w], shaping.lambda0),
+        max_link_tracking_error=float(np.max(np.abs(q - desired.q_d))),
+        max_motor_tracking_error=float(np.max(np.abs(theta - desired.theta_d))),
+        motor_energy=energy,
+        motor_energy_abs=energy_abs,
+        window=window,
+    )
+    return metrics, lambda1
+
+
+def mass_matrices(robot: SeaRobot, q: FloatArray) -> FloatArray:
+    """M(q_k) for every row of q, shape (T, n, n)."""
+    return np.stack([robot.mass_matrix(qk) for qk in q]) if len(q) else np.zeros((0, robot.n, robot.n))
+
+
+def parameters_block(robot: SeaRobot, experiment: Experiment, schedule: DampingSchedule | None,
+                     integrator: dict[str, Any]) -> dict[str, Any]:
+    """Everything a run used, for ``summary.json``."""
+    return {
+        "robot": robot.name,
+        "urdf": robot.urdf_path,
+        **robot.params.to_dict(),
+        "schedule": None if schedule is None else schedule.to_dict(),
+        "seed": experiment.seed.to_dict(),
+        "integrator": integrator,
+        "experiment": experiment.to_dict(),
+    }
+
+
+def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None = None) -> ExperimentResult:
+    """Run one experiment on the reference (single-run) path.
+
+    Args:
+        experiment: What to run (default: the paper's excite-sustain-stop on paper-sim).
+        robot: Use this robot instead of loading ``experiment.robot`` (overrides still apply
+            only when loading).
+
+    Returns:
+        The result; nothing is written to disk.
+
+    Raises:
+        DivergenceError: At the step where the simulation blows up.
+    """
+    experiment = experiment or Experiment()
+    robot = robot or experiment.load_robot()
+    dt = robot.params.dt
+    shaping = shape_robot(robot, mode=experiment.mode, lambda0=experiment.lambda0)
+    lam_max = float(shaping.eigenvalues[-1])
+    margin = motor_loop_margin(robot.params.kp, robot.params.motor_inertia, lam_max)
+    integrator = {"method": "rk4", "dt": dt, "substeps": experiment.substeps,
+                  "h": dt / experiment.substeps, "controller": "zero-order hold",
+                  "feedforward": experiment.feedforward}
+    common = {
+        "robot": robot.name,
+        "lambda0": shaping.lambda0,
+        "f0_hz": shaping.f0_hz,
+        "period": shaping.period,
+        "eigenvalues": shaping.eigenvalues.tolist(),
+        "motor_loop_margin": float(np.min(margin)),
+        "motor_loop_margin_per_joint": margin.tolist(),
+    }
+    if experiment.passive:
+        return _run_passive(robot, experiment, shaping, common, integrator)
+    schedule = experiment.resolved_schedule()
+    gen = TrajectoryGenerator(robot, shaping, schedule, experiment.seed)
+    integrator["generator_substeps"] = gen.substeps(dt)
+    desired = gen.run(experiment.duration, dt)
+    xs, taus = simulate_closed_loop(robot, desired, experiment.substeps, experiment.feedforward)
+    n = robot.n
+    q, dq, th, dth = xs[:, :n], xs[:, n : 2 * n], xs[:, 2 * n : 3 * n], xs[:, 3 * n :]
+    metrics, lambda1 = evaluate(robot, shaping, desired.t, q, dq, th, dth, taus, desired)
+    limits = limit_report(robot, desired.t, q, th, taus)
+    summary = {
+        **common,
+        **metrics.to_dict(),
+        "status": "limit" if limits["exceeded"] else "ok",
+        "limits": limits,
+        "phases": [list(s) for s in desired.phase_spans],
+        "max_amplitude": float(desired.amplitude.max()),
+        "parameters": parameters_block(robot, experiment, schedule, integrator),
+    }
+    return ExperimentResult(t=desired.t, q=q, dq=dq, theta=th, dtheta=dth, tau_m=taus,
+                            lambda1=lambda1, summary=summary, desired=desired)
+
+
+def _run_passive(robot: SeaRobot, experiment: Experiment, shaping: Shaping,
+                 common: dict[str, Any], integrator: dict[str, Any]) -> ExperimentResult:
+    n = robot.n
+    q0 = robot.q_star if experiment.initial_q is None else as_vector(experiment.initial_q, n, "initial_q")
+    if experiment.initial_theta is not None:
+        th0 = as_vector(experiment.initial_theta, n, "initial_theta")
+    elif experiment.initial_q is None:
+        th0 = robot.theta_star()
+    else:
+        th0 = np.zeros(n)
+    plant = FlexibleJointPlant(robot)
+    x0 = np.concatenate((q0, np.zeros(n), th0, np.zeros(n)))
+    dt = robot.params.dt
+    t, xs = plant.simulate_passive(x0, experiment.duration, dt, experiment.substeps)
+    q, dq, th, dth = xs[:, :n], xs[:, n : 2 * n], xs[:, 2 * n : 3 * n], xs[:, 3 * n :]
+    lambda1 = first_eigenvalue_batch(shaping.K_eff, mass_matrices(robot, q))
+    taus = np.zeros_like(q)
+    e0, e1 = plant.energy(xs[0]), plant.energy(xs[-1])
+    limits = limit_report(robot, t, q, th, taus)
+    try:
+        alpha = motion_embodiment(t, dq, dth)
+    except ConfigurationError:
+        alpha = float("nan")
+    summary = {
+        **common,
+        "alpha": alpha,
+        "beta": None,
+        "eigenvalue_variation": eigenvalue_variation(lambda1, shaping.lambda0),
+        "max_link_tracking_error": None,
+        "max_motor_tracking_error": None,
+        "motor_energy": 0.0,
+        "motor_energy_abs": 0.0,
+        "energy_initial": e0,
+        "energy_final": e1,
+        "status": "limit" if limits["exceeded"] else "ok",
+        "limits": limits,
+        "parameters": parameters_block(robot, experiment, None, integrator),
+    }
+    return ExperimentResult(t=t, q=q, dq=dq, theta=th, dtheta=dth, tau_m=taus, lambda1=lambda1,
+                            summary=summary)
+
+
+def check_initial_length(values: Any, n: int, name: str) -> FloatArray:
+    """Validate a user-supplied initial state vector."""
+    try:
+        return as_vector(values, n, name)
+    except ParameterError:
+        raise

@@ -1,0 +1,296 @@
+"""Damping schedules xi(t): excite (xi < 0), sustain (xi = 0), stop (xi > 0) (SPEC §3).
+
+A phase ends after a duration (seconds or oscillation periods) or when the desired
+oscillation amplitude crosses a target (the *amplitude trigger*). Between phases
+xi changes along a quintic (C^2) ramp over a transition time, by default a quarter
+of the period 2 pi / sqrt(lambda0); a step is available as the explicit choice
+``transition=0``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import FloatArray
+from .errors import ConfigurationError
+
+
+def smoothstep5(s: float) -> tuple[float, float, float]:
+    """Quintic ramp 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives.
+
+    Value, slope and curvature are continuous at both ends (C^2).
+    """
+    if s <= 0.0:
+        return 0.0, 0.0, 0.0
+    if s >= 1.0:
+        return 1.0, 0.0, 0.0
+    s2 = s * s
+    return (
+        s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
+        30.0 * s2 * (1.0 - s) ** 2,
+        60.0 * s * (1.0 - s) * (1.0 - 2.0 * s),
+    )
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a damping schedule.
+
+    Attributes:
+        name: Label ("excite", "sustain", "stop", ...).
+        xi: Damping ratio, scalar (all modes) or one value per mode.
+        duration: Length [s]; or
+        periods: length in oscillation periods 2 pi / sqrt(lambda0); or
+        until_amplitude: end when the desired amplitude max_i a_i crosses this value [rad]
+            (upwards when xi < 0, downwards when xi > 0). Armed once the phase's ramp is done.
+        max_duration: Give up waiting for the amplitude after this long [s] (error).
+        At most one of duration/periods/until_amplitude; none means "until the run ends".
+    """
+
+    name: str
+    xi: float | tuple[float, ...]
+    duration: float | None = None
+    periods: float | None = None
+    until_amplitude: float | None = None
+    max_duration: float | None = None
+
+    def __post_init__(self) -> None:
+        ends = [x for x in (self.duration, self.periods, self.until_amplitude) if x is not None]
+        if len(ends) > 1:
+            raise ConfigurationError(
+                f"phase '{self.name}' gives {len(ends)} ends; use only one of duration, periods, "
+                "until_amplitude"
+            )
+        for key in ("duration", "periods", "until_amplitude", "max_duration"):
+            value = getattr(self, key)
+            if value is not None and (not np.isfinite(value) or value <= 0):
+                raise ConfigurationError(f"phase '{self.name}': {key}={value!r} must be positive")
+        xi = self.xi
+        if np.ndim(xi) == 0:
+            object.__setattr__(self, "xi", float(xi))  # type: ignore[arg-type]
+        else:
+            object.__setattr__(self, "xi", tuple(float(x) for x in xi))  # type: ignore[arg-type]
+        xis = np.atleast_1d(np.asarray(self.xi, float))
+        if not np.all(np.isfinite(xis)):
+            raise ConfigurationError(f"phase '{self.name}': xi={self.xi!r} must be finite")
+        if self.until_amplitude is not None and np.all(xis == 0):
+            raise ConfigurationError(
+                f"phase '{self.name}' has xi = 0 and an amplitude trigger: the amplitude never "
+                "changes, so it would never end. Give it a duration or periods."
+            )
+
+    def xi_vector(self, n: int) -> FloatArray:
+        """xi as an (n,) vector."""
+        xi = np.asarray(self.xi, float)
+        if xi.ndim == 0:
+            return np.full(n, float(xi))
+        if xi.shape != (n,):
+            raise ConfigurationError(
+                f"phase '{self.name}' has {xi.size} per-mode xi values {list(xi)}, expected {n}"
+                " (one per mode) or a single value"
+            )
+        return xi
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain representation for experiment files and summaries."""
+        out: dict[str, Any] = {"name": self.name, "xi": self.xi if np.ndim(self.xi) == 0 else list(self.xi)}
+        for key in ("duration", "periods", "until_amplitude", "max_duration"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        return out
+
+
+@dataclass(frozen=True)
+class DampingSchedule:
+    """A sequence of phases and how xi moves between them.
+
+    Attributes:
+        phases: The phases, in order (at least one).
+        transition: Ramp time [s]; ``None`` = a quarter period; ``0`` = a step.
+    """
+
+    phases: tuple[Phase, ...]
+    transition: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "phases", tuple(self.phases))
+        if not self.phases:
+            raise ConfigurationError("a damping schedule needs at least one phase")
+        if self.transition is not None and (not np.isfinite(self.transition) or self.transition < 0):
+            raise ConfigurationError(
+                f"transition={self.transition!r} must be >= 0 seconds (0 = step, omit for a "
+                "quarter period)"
+            )
+
+    @classmethod
+    def excite_sustain_stop(
+        cls,
+        xi_excite: float | Sequence[float] = -0.42 / np.sqrt(2.0),
+        *,
+        amplitude: float | None = 0.5,
+        excite_duration: float | None = None,
+        sustain_periods: float = 4.0,
+        xi_stop: float | Sequence[float] = 0.3,
+        stop_duration: float | None = None,
+        transition: float | None = None,
+    ) -> DampingSchedule:
+        """The paper's three-phase schedule (Fig. 6(e), Fig. 7).
+
+        Args:
+            xi_excite: Damping ratio while exciting (negative).
+            amplitude: Amplitude trigger [rad] ending the excitation; or
+            excite_duration: a timed excitation [s] (then ``amplitude=None``).
+            sustain_periods: Length of the xi = 0 phase in periods.
+            xi_stop: Damping ratio while stopping (positive).
+            stop_duration: Length of the stop phase [s]; ``None`` = until the run ends.
+            transition: Ramp time [s] (``None`` = quarter period, ``0`` = step).
+        """
+        if (amplitude is None) == (excite_duration is None):
+            raise ConfigurationError("give exactly one of amplitude= or excite_duration=")
+        return cls(
+            (
+                Phase("excite", tuple(xi_excite) if np.ndim(xi_excite) else float(xi_excite),  # type: ignore[arg-type]
+                      duration=excite_duration, until_amplitude=amplitude),
+                Phase("sustain", 0.0, periods=sustain_periods),
+                Phase("stop", tuple(xi_stop) if np.ndim(xi_stop) else float(xi_stop),  # type: ignore[arg-type]
+                      duration=stop_duration),
+            ),
+            transition,
+        )
+
+    @classmethod
+    def constant(cls, xi: float | Sequence[float]) -> DampingSchedule:
+        """A single phase with constant xi."""
+        return cls((Phase("constant", tuple(xi) if np.ndim(xi) else float(xi)),), 0.0)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> DampingSchedule:
+        """Build from an experiment file's ``[schedule]`` table (``[[schedule.phase]]`` list)."""
+        phases = data.get("phase", [])
+        if not phases:
+            raise ConfigurationError("[schedule] needs at least one [[schedule.phase]] table")
+        known = {"name", "xi", "duration", "periods", "until_amplitude", "max_duration"}
+        built = []
+        for i, p in enumerate(phases):
+            extra = set(p) - known
+            if extra:
+                raise ConfigurationError(f"[[schedule.phase]] #{i + 1}: unknown keys {sorted(extra)}")
+            if "xi" not in p:
+                raise ConfigurationError(f"[[schedule.phase]] #{i + 1} needs 'xi'")
+            built.append(Phase(**{"name": p.get("name", f"phase{i + 1}"), **{k: v for k, v in p.items() if k != "name"}}))
+        transition = data.get("transition")
+        if transition == "step":
+            transition = 0.0
+        elif transition in (None, "quarter-period"):
+            transition = None
+        return cls(tuple(built), None if transition is None else float(transition))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain representation (inverse of :meth:`from_mapping`)."""
+        out: dict[str, Any] = {"phase": [p.to_dict() for p in self.phases]}
+        out["transition"] = "quarter-period" if self.transition is None else self.transition
+        return out
+
+    @property
+    def per_mode(self) -> bool:
+        """Whether any phase gives different xi to different modes."""
+        return any(np.ndim(p.xi) > 0 and len(set(p.xi)) > 1 for p in self.phases)  # type: ignore[arg-type]
+
+    def start(self, n: int, lambda0: float) -> ScheduleState:
+        """Runtime state for a run with n modes at eigenvalue lambda0."""
+        period = 2.0 * np.pi / np.sqrt(lambda0)
+        ramp = period / 4.0 if self.transition is None else float(self.transition)
+        xis = [p.xi_vector(n) for p in self.phases]
+        for p in self.phases:
+            length = p.duration if p.duration is not None else (
+                p.periods * period if p.periods is not None else None)
+            if length is not None and ramp > 0 and length < ramp - 1e-12:
+                raise ConfigurationError(
+                    f"phase '{p.name}' lasts {length:.4g} s, shorter than the {ramp:.4g} s "
+                    "transition ramp; lengthen it or shorten `transition`"
+                )
+        return ScheduleState(self, xis, period, ramp)
+
+
+@dataclass
+class ScheduleState:
+    """The evolving state of a :class:`DampingSchedule` during one run.
+
+    ``xi(t)`` and its derivatives are pure functions of t between phase switches, so
+    they may be evaluated at intermediate integration stages; switches happen only at
+    step boundaries through :meth:`advance`.
+    """
+
+    schedule: DampingSchedule
+    xis: list[FloatArray]
+    period: float
+    ramp: float
+    index: int = 0
+    switch_times: list[float] = field(default_factory=lambda: [0.0])
+    xi_from: FloatArray | None = None
+
+    @property
+    def phase(self) -> Phase:
+        """The current phase."""
+        return self.schedule.phases[self.index]
+
+    def xi(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """xi(t), dxi/dt and d^2xi/dt^2 for the current phase (valid for t >= its start)."""
+        target = self.xis[self.index]
+        zero = np.zeros_like(target)
+        if self.xi_from is None or self.ramp == 0.0:
+            return target, zero, zero
+        s, ds, dds = smoothstep5((t - self.switch_times[-1]) / self.ramp)
+        diff = target - self.xi_from
+        return self.xi_from + s * diff, ds / self.ramp * diff, dds / self.ramp**2 * diff
+
+    def advance(self, t: float, amplitude: float) -> bool:
+        """Check the current phase's end condition at step boundary t; switch if met.
+
+        Returns:
+            True if a switch happened.
+        """
+        if self.index + 1 >= len(self.schedule.phases):
+            return False
+        p = self.phase
+        elapsed = t - self.switch_times[-1]
+        tol = 1e-9 * max(1.0, abs(t))
+        done = False
+        if p.duration is not None:
+            done = elapsed >= p.duration - tol
+        elif p.periods is not None:
+            done = elapsed >= p.periods * self.period - tol
+        elif p.until_amplitude is not None and elapsed >= self.ramp - tol:
+            growing = float(np.max(self.xis[self.index])) < 0
+            done = amplitude >= p.until_amplitude if growing else amplitude <= p.until_amplitude
+            if not done and p.max_duration is not None and elapsed > p.max_duration:
+                raise ConfigurationError(
+                    f"phase '{p.name}' waited {elapsed:.3g} s for the amplitude to reach "
+                    f"{p.until_amplitude} rad but it is {amplitude:.3g} rad; choose a larger |xi| or "
+                    "a smaller target"
+                )
+        if done:
+            self.xi_from = self.xi(t)[0].copy()
+            self.index += 1
+            self.switch_times.append(t)
+        return done
+
+    def phase_spans(self, t_end: float) -> list[tuple[str, float, float]]:
+        """(name, start, end) of every phase entered so far."""
+        ends = self.switch_times[1:] + [t_end]
+        return [
+            (self.schedule.phases[i].name, self.switch_times[i], ends[i])
+            for i in range(len(self.switch_times))
+        ]
+
+
+def desired_amplitude(q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float) -> FloatArray:
+    """Per-joint amplitude a_i = sqrt((q_d,i - q*_i)^2 + dq_d,i^2 / lambda0) [rad] (SPEC §3)."""
+    e = np.asarray(q_d, float) - np.asarray(q_star, float)
+    dq = np.asarray(dq_d, float)
+    return np.sqrt(e * e + dq * dq / lambda0)
