@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import DimensionError, ParameterError
 
-FloatArray = NDArray[np.float64]
+#: Float arrays of any shape (dtype float64 at run time).
+FloatArray = NDArray[Any]
 
 
 def as_vector(
@@ -36,8 +38,7 @@ def as_vector(
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
         raise DimensionError(
-            f"{name} has shape {arr.shape}, expected ({n},): give one value per joint "
-            f"({n} joints)"
+            f"{name} has shape {arr.shape}, expected ({n},): give one value per joint ({n} joints)"
         )
     bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
     if np.any(bad):

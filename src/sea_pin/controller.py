@@ -1,9 +1,9 @@
-"""Motor PD controller with feed-forward (paper eq. 19-20, SPEC §5).
+r"""Motor PD controller with feed-forward (paper eq. 19-20, SPEC §5).
 
 .. math::
 
-    \\tau_m = B\\ddot\\theta_d - K_P(\\theta - \\theta_d) - K_D(\\dot\\theta - \\dot\\theta_d) + \\tau_v,
-    \\qquad \\tau_v = M(q_d)\\ddot q_d + n(q_d, \\dot q_d) = \\tau_d .
+    \tau_m = B\ddot\theta_d - K_P(\theta - \theta_d) - K_D(\dot\theta - \dot\theta_d) + \tau_v,
+    \qquad \tau_v = M(q_d)\ddot q_d + n(q_d, \dot q_d) = \tau_d .
 
 The controller is sampled at ``rate_hz`` and its output held (zero-order hold).
 """

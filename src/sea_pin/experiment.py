@@ -4,7 +4,7 @@ An experiment file::
 
     robot = "paper-sim"          # bundled name or path to a .toml/.urdf
     duration = 10.0              # [s]
-    substeps = 2                 # RK4 plant steps per controller sample
+    substeps = 4                 # RK4 plant steps per controller sample (omit: automatic)
 
     [sea]                        # optional overrides of the robot's SEA parameters
     stiffness = [400.0, 400.0]
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -51,11 +52,26 @@ from .model import SeaRobot
 from .plant import FlexibleJointPlant
 from .robots import load_robot, read_toml
 from .schedule import DampingSchedule
-from .shaping import Shaping, first_eigenvalue_batch, motor_loop_margin, shape_robot
+from .shaping import (
+    Shaping,
+    first_eigenvalue_batch,
+    motor_loop_margin,
+    shape_robot,
+    two_mass_modes,
+)
 
 #: SEA parameters an experiment may override.
-OVERRIDABLE = ("stiffness", "damping", "motor_inertia", "kp", "kd", "rate_hz", "q_star",
-               "deflection_limit", "torque_limit")
+OVERRIDABLE = (
+    "stiffness",
+    "damping",
+    "motor_inertia",
+    "kp",
+    "kd",
+    "rate_hz",
+    "q_star",
+    "deflection_limit",
+    "torque_limit",
+)
 
 #: Default excitation amplitude targets [rad] of the bundled robots.
 DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15}
@@ -71,7 +87,7 @@ class Experiment:
         schedule: Damping schedule (``None`` = the default excite-sustain-stop).
         seed: Initial velocity seed.
         duration: Run length [s].
-        substeps: RK4 plant steps per controller sample.
+        substeps: RK4 plant steps per controller sample; ``None`` = :func:`auto_substeps`.
         mode: Intrinsic mode that sets lambda0.
         lambda0: Explicit lambda0 [1/s^2] (overrides ``mode``).
         passive: Run the plant alone with tau_m = 0.
@@ -86,7 +102,7 @@ class Experiment:
     schedule: DampingSchedule | None = None
     seed: Seed = Seed(direction=(1.0, 1.0))
     duration: float = 10.0
-    substeps: int = 2
+    substeps: int | None = None
     mode: int = 0
     lambda0: float | None = None
     passive: bool = False
@@ -102,7 +118,7 @@ class Experiment:
             )
         if not np.isfinite(self.duration) or self.duration <= 0:
             raise ConfigurationError(f"duration={self.duration!r} must be a positive number of seconds")
-        if int(self.substeps) != self.substeps or self.substeps < 1:
+        if self.substeps is not None and (int(self.substeps) != self.substeps or self.substeps < 1):
             raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
 
     # ------------------------------------------------------------------ files
@@ -115,8 +131,20 @@ class Experiment:
     def from_mapping(cls, data: dict[str, Any]) -> Experiment:
         """Build from a parsed experiment file."""
         data = dict(data)
-        known = {"robot", "sea", "schedule", "seed", "duration", "substeps", "mode", "lambda0",
-                 "passive", "initial_q", "initial_theta", "feedforward"}
+        known = {
+            "robot",
+            "sea",
+            "schedule",
+            "seed",
+            "duration",
+            "substeps",
+            "mode",
+            "lambda0",
+            "passive",
+            "initial_q",
+            "initial_theta",
+            "feedforward",
+        }
         extra = set(data) - known
         if extra:
             raise ConfigurationError(f"experiment file: unknown keys {sorted(extra)}; known: {sorted(known)}")
@@ -127,7 +155,9 @@ class Experiment:
             d = s.get("direction", "mode1")
             if isinstance(d, str):
                 if not d.startswith("mode") or not d[4:].isdigit():
-                    raise ConfigurationError(f"seed direction {d!r}: use a list of numbers or 'mode1', 'mode2', ...")
+                    raise ConfigurationError(
+                        f"seed direction {d!r}: use a list of numbers or 'mode1', 'mode2', ..."
+                    )
                 d = None if d == "mode1" else int(d[4:]) - 1
             data["seed"] = Seed(float(s.get("epsilon", 1e-3)), d)
         for key in ("initial_q", "initial_theta"):
@@ -140,13 +170,15 @@ class Experiment:
         out: dict[str, Any] = {
             "robot": self.robot,
             "duration": self.duration,
-            "substeps": self.substeps,
+            **({"substeps": self.substeps} if self.substeps is not None else {}),
             "mode": self.mode,
             "passive": self.passive,
             "feedforward": self.feedforward,
             "seed": self.seed.to_dict(),
-            "sea": {k: (list(np.atleast_1d(v).astype(float)) if k != "rate_hz" else float(v))
-                    for k, v in self.sea.items()},
+            "sea": {
+                k: (list(np.atleast_1d(v).astype(float)) if k != "rate_hz" else float(v))
+                for k, v in self.sea.items()
+            },
         }
         if isinstance(out["seed"]["direction"], int):
             out["seed"]["direction"] = f"mode{out['seed']['direction'] + 1}"
@@ -230,23 +262,41 @@ class ExperimentResult:
 
     def arrays(self) -> dict[str, FloatArray]:
         """The arrays written to ``trajectory.npz``."""
-        out = {"t": self.t, "q": self.q, "dq": self.dq, "theta": self.theta,
-               "dtheta": self.dtheta, "lambda1": self.lambda1}
+        out = {
+            "t": self.t,
+            "q": self.q,
+            "dq": self.dq,
+            "theta": self.theta,
+            "dtheta": self.dtheta,
+            "lambda1": self.lambda1,
+        }
         if self.desired is not None:
             d = self.desired
-            out.update(q_d=d.q_d, dq_d=d.dq_d, ddq_d=d.ddq_d, theta_d=d.theta_d,
-                       dtheta_d=d.dtheta_d, ddtheta_d=d.ddtheta_d, tau_d=d.tau_d,
-                       tau_m=self.tau_m, xi=d.xi, amplitude=d.amplitude,
-                       phase_index=d.phase_index.astype(float))
+            out.update(
+                q_d=d.q_d,
+                dq_d=d.dq_d,
+                ddq_d=d.ddq_d,
+                theta_d=d.theta_d,
+                dtheta_d=d.dtheta_d,
+                ddtheta_d=d.ddtheta_d,
+                tau_d=d.tau_d,
+                tau_m=self.tau_m,
+                xi=d.xi,
+                amplitude=d.amplitude,
+                phase_index=d.phase_index.astype(float),
+            )
         return out
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``trajectory.npz`` and ``summary.json`` into ``out_dir`` (atomically each)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        atomic_write(out / "trajectory.npz", lambda f: np.savez_compressed(f, **self.arrays()))
-        atomic_write(out / "summary.json",
-                     lambda f: f.write(json.dumps(self.summary, indent=2, default=_json).encode()))
+        arrays: dict[str, Any] = self.arrays()
+        atomic_write(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
+        atomic_write(
+            out / "summary.json",
+            lambda f: f.write(json.dumps(self.summary, indent=2, default=_json).encode()),
+        )
         return out
 
     @classmethod
@@ -261,18 +311,34 @@ class ExperimentResult:
             n = a["q"].shape[1]
             nan = np.full_like(a["q"], np.nan)
             desired = DesiredTrajectory(
-                t=a["t"], q_d=a["q_d"], dq_d=a["dq_d"], ddq_d=a.get("ddq_d", nan), dddq_d=nan,
-                tau_d=a.get("tau_d", nan), dtau_d=nan, theta_d=a["theta_d"],
-                dtheta_d=a["dtheta_d"], ddtheta_d=a.get("ddtheta_d", nan),
-                xi=a.get("xi", np.zeros((len(a["t"]), n))), dxi=nan,
+                t=a["t"],
+                q_d=a["q_d"],
+                dq_d=a["dq_d"],
+                ddq_d=a.get("ddq_d", nan),
+                dddq_d=nan,
+                tau_d=a.get("tau_d", nan),
+                dtau_d=nan,
+                theta_d=a["theta_d"],
+                dtheta_d=a["dtheta_d"],
+                ddtheta_d=a.get("ddtheta_d", nan),
+                xi=a.get("xi", np.zeros((len(a["t"]), n))),
+                dxi=nan,
                 amplitude=a.get("amplitude", np.zeros(len(a["t"]))),
                 phase_index=a.get("phase_index", np.zeros(len(a["t"]))).astype(np.int64),
-                phase_spans=[tuple(s) for s in summary.get("phases", [])],  # type: ignore[misc]
+                phase_spans=[(str(s[0]), float(s[1]), float(s[2])) for s in summary.get("phases", [])],
                 lambda0=float(summary.get("lambda0", np.nan)),
             )
-        return cls(t=a["t"], q=a["q"], dq=a["dq"], theta=a["theta"], dtheta=a["dtheta"],
-                   tau_m=a.get("tau_m", np.zeros_like(a["q"])), lambda1=a.get("lambda1", np.zeros(len(a["t"]))),
-                   summary=summary, desired=desired)
+        return cls(
+            t=a["t"],
+            q=a["q"],
+            dq=a["dq"],
+            theta=a["theta"],
+            dtheta=a["dtheta"],
+            tau_m=a.get("tau_m", np.zeros_like(a["q"])),
+            lambda1=a.get("lambda1", np.zeros(len(a["t"]))),
+            summary=summary,
+            desired=desired,
+        )
 
 
 def _json(obj: Any) -> Any:
@@ -339,16 +405,39 @@ def simulate_closed_loop(
     for k in range(T):
         xs[k] = x
         # eq. (19) with the feed-forward B ddtheta_d + tau_v replaced by its held value
-        tau = motor_torque(p, x[2 * n : 3 * n], x[3 * n :], desired.theta_d[k],
-                           desired.dtheta_d[k], zero, ff[k])
+        tau = motor_torque(
+            p, x[2 * n : 3 * n], x[3 * n :], desired.theta_d[k], desired.dtheta_d[k], zero, ff[k]
+        )
         taus[k] = tau
         if k + 1 < T:
             x = plant.advance(x, tau, dt, substeps, k * dt)
     return xs, taus
 
 
-def limit_report(robot: SeaRobot, t: FloatArray, q: FloatArray, theta: FloatArray,
-                 tau_m: FloatArray) -> dict[str, Any]:
+#: Largest h * omega of the free-motor (passive) modes; keeps the energy drift of a 10 s
+#: passive run below 1e-6 relative (RK4's error grows like (h omega)^5.6 here).
+PASSIVE_H_OMEGA = 0.05
+#: Largest h * omega of the PD-held modes (the motor loop is sampled at the rate anyway).
+HELD_H_OMEGA = 0.1
+
+
+def auto_substeps(robot: SeaRobot, shaping: Shaping) -> int:
+    """Default RK4 substeps per controller sample from the fastest linearised modes at q*.
+
+    ``max(ceil(dt w_free / 0.05), ceil(dt w_held / 0.1))`` with w_free, w_held the largest
+    natural frequencies [rad/s] of the link+motor system with free and with PD-held motors
+    (:func:`sea_pin.shaping.two_mass_modes`). paper-sim: 4, paper-hw: 5.
+    """
+    p = robot.params
+    free, _ = two_mass_modes(shaping.M_star, p.motor_inertia, p.stiffness, shaping.K_eff)
+    held, _ = two_mass_modes(shaping.M_star, p.motor_inertia, p.stiffness, shaping.K_eff, p.kp)
+    w_free, w_held = np.sqrt(max(free.max(), 0.0)), np.sqrt(max(held.max(), 0.0))
+    return max(1, math.ceil(p.dt * w_free / PASSIVE_H_OMEGA), math.ceil(p.dt * w_held / HELD_H_OMEGA))
+
+
+def limit_report(
+    robot: SeaRobot, t: FloatArray, q: FloatArray, theta: FloatArray, tau_m: FloatArray
+) -> dict[str, Any]:
     """Which of the paper's limits were exceeded: spring deflection, motor torque, joint range."""
     p = robot.params
     lo = np.asarray(robot.model.lowerPositionLimit, float)
@@ -373,9 +462,17 @@ def limit_report(robot: SeaRobot, t: FloatArray, q: FloatArray, theta: FloatArra
     return report
 
 
-def evaluate(robot: SeaRobot, shaping: Shaping, t: FloatArray, q: FloatArray, dq: FloatArray,
-             theta: FloatArray, dtheta: FloatArray, tau_m: FloatArray,
-             desired: DesiredTrajectory) -> tuple[Metrics, FloatArray]:
+def evaluate(
+    robot: SeaRobot,
+    shaping: Shaping,
+    t: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    theta: FloatArray,
+    dtheta: FloatArray,
+    tau_m: FloatArray,
+    desired: DesiredTrajectory,
+) -> tuple[Metrics, FloatArray]:
     """Compute the SPEC §7 metrics and the lambda_1(q(t)) series of a controlled run."""
     M_q = mass_matrices(robot, q)
     lambda1 = first_eigenvalue_batch(shaping.K_eff, M_q)
@@ -401,8 +498,12 @@ def mass_matrices(robot: SeaRobot, q: FloatArray) -> FloatArray:
     return np.stack([robot.mass_matrix(qk) for qk in q]) if len(q) else np.zeros((0, robot.n, robot.n))
 
 
-def parameters_block(robot: SeaRobot, experiment: Experiment, schedule: DampingSchedule | None,
-                     integrator: dict[str, Any]) -> dict[str, Any]:
+def parameters_block(
+    robot: SeaRobot,
+    experiment: Experiment,
+    schedule: DampingSchedule | None,
+    integrator: dict[str, Any],
+) -> dict[str, Any]:
     """Everything a run used, for ``summary.json``."""
     return {
         "robot": robot.name,
@@ -433,11 +534,18 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     robot = robot or experiment.load_robot()
     dt = robot.params.dt
     shaping = shape_robot(robot, mode=experiment.mode, lambda0=experiment.lambda0)
+    substeps = experiment.substeps if experiment.substeps is not None else auto_substeps(robot, shaping)
+    experiment = experiment.replace(substeps=substeps)
     lam_max = float(shaping.eigenvalues[-1])
     margin = motor_loop_margin(robot.params.kp, robot.params.motor_inertia, lam_max)
-    integrator = {"method": "rk4", "dt": dt, "substeps": experiment.substeps,
-                  "h": dt / experiment.substeps, "controller": "zero-order hold",
-                  "feedforward": experiment.feedforward}
+    integrator = {
+        "method": "rk4",
+        "dt": dt,
+        "substeps": substeps,
+        "h": dt / substeps,
+        "controller": "zero-order hold",
+        "feedforward": experiment.feedforward,
+    }
     common = {
         "robot": robot.name,
         "lambda0": shaping.lambda0,
@@ -448,12 +556,12 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
         "motor_loop_margin_per_joint": margin.tolist(),
     }
     if experiment.passive:
-        return _run_passive(robot, experiment, shaping, common, integrator)
+        return _run_passive(robot, experiment, shaping, common, integrator, substeps)
     schedule = experiment.resolved_schedule()
     gen = TrajectoryGenerator(robot, shaping, schedule, experiment.seed)
     integrator["generator_substeps"] = gen.substeps(dt)
     desired = gen.run(experiment.duration, dt)
-    xs, taus = simulate_closed_loop(robot, desired, experiment.substeps, experiment.feedforward)
+    xs, taus = simulate_closed_loop(robot, desired, substeps, experiment.feedforward)
     n = robot.n
     q, dq, th, dth = xs[:, :n], xs[:, n : 2 * n], xs[:, 2 * n : 3 * n], xs[:, 3 * n :]
     metrics, lambda1 = evaluate(robot, shaping, desired.t, q, dq, th, dth, taus, desired)
@@ -467,12 +575,27 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
         "max_amplitude": float(desired.amplitude.max()),
         "parameters": parameters_block(robot, experiment, schedule, integrator),
     }
-    return ExperimentResult(t=desired.t, q=q, dq=dq, theta=th, dtheta=dth, tau_m=taus,
-                            lambda1=lambda1, summary=summary, desired=desired)
+    return ExperimentResult(
+        t=desired.t,
+        q=q,
+        dq=dq,
+        theta=th,
+        dtheta=dth,
+        tau_m=taus,
+        lambda1=lambda1,
+        summary=summary,
+        desired=desired,
+    )
 
 
-def _run_passive(robot: SeaRobot, experiment: Experiment, shaping: Shaping,
-                 common: dict[str, Any], integrator: dict[str, Any]) -> ExperimentResult:
+def _run_passive(
+    robot: SeaRobot,
+    experiment: Experiment,
+    shaping: Shaping,
+    common: dict[str, Any],
+    integrator: dict[str, Any],
+    substeps: int,
+) -> ExperimentResult:
     n = robot.n
     q0 = robot.q_star if experiment.initial_q is None else as_vector(experiment.initial_q, n, "initial_q")
     if experiment.initial_theta is not None:
@@ -484,7 +607,7 @@ def _run_passive(robot: SeaRobot, experiment: Experiment, shaping: Shaping,
     plant = FlexibleJointPlant(robot)
     x0 = np.concatenate((q0, np.zeros(n), th0, np.zeros(n)))
     dt = robot.params.dt
-    t, xs = plant.simulate_passive(x0, experiment.duration, dt, experiment.substeps)
+    t, xs = plant.simulate_passive(x0, experiment.duration, dt, substeps)
     q, dq, th, dth = xs[:, :n], xs[:, n : 2 * n], xs[:, 2 * n : 3 * n], xs[:, 3 * n :]
     lambda1 = first_eigenvalue_batch(shaping.K_eff, mass_matrices(robot, q))
     taus = np.zeros_like(q)
@@ -509,8 +632,9 @@ def _run_passive(robot: SeaRobot, experiment: Experiment, shaping: Shaping,
         "limits": limits,
         "parameters": parameters_block(robot, experiment, None, integrator),
     }
-    return ExperimentResult(t=t, q=q, dq=dq, theta=th, dtheta=dth, tau_m=taus, lambda1=lambda1,
-                            summary=summary)
+    return ExperimentResult(
+        t=t, q=q, dq=dq, theta=th, dtheta=dth, tau_m=taus, lambda1=lambda1, summary=summary
+    )
 
 
 def check_initial_length(values: Any, n: int, name: str) -> FloatArray:

@@ -1,11 +1,11 @@
-"""Trajectory generator (paper §4.1, eq. 16; SPEC §4).
+r"""Trajectory generator (paper §4.1, eq. 16; SPEC §4).
 
 The desired link dynamics, linearised about the instantaneous desired position
 q0 := q_d(t) (the generator never reads measured link positions):
 
 .. math::
 
-    M(q_d)\\ddot q_d + D_d(q_d)\\dot q_d + K_d(q_d)(q_d - q^*) = 0 .
+    M(q_d)\ddot q_d + D_d(q_d)\dot q_d + K_d(q_d)(q_d - q^*) = 0 .
 
 Because K_d = lambda0 M, this is q_dd = -M^-1 D_d q_d' - lambda0 (q_d - q*); with
 equal xi it is n identical linear oscillators (eq. 21). The motor filter (eq. 17)
@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_vector
 from .errors import ConfigurationError, ParameterError
@@ -67,7 +66,10 @@ class Seed:
     def to_dict(self) -> dict[str, object]:
         """Plain representation."""
         d = self.direction
-        return {"epsilon": self.epsilon, "direction": "mode1" if d is None else (d if isinstance(d, int) else list(d))}
+        return {
+            "epsilon": self.epsilon,
+            "direction": "mode1" if d is None else (d if isinstance(d, int) else list(d)),
+        }
 
 
 @dataclass
@@ -137,8 +139,11 @@ class TrajectoryGenerator:
     def jerk(
         self, q: FloatArray, dq: FloatArray, ddq: FloatArray, xi: FloatArray, dxi: FloatArray
     ) -> FloatArray:
-        """Exact d^3 q_d/dt^3, including the d xi/dt terms and, for per-mode xi, the motion
-        of Q(q_d) (eigenvector derivatives with dM/dt = C + C^T) [rad/s^3]."""
+        """Exact third derivative of q_d [rad/s^3], from differentiating eq. (16).
+
+        Includes the d xi/dt terms and, for per-mode xi, the motion of Q(q_d)
+        (eigenvector derivatives with dM/dt = C + C^T).
+        """
         w = self.omega0
         if not self.per_mode:
             return -2.0 * w * (dxi[0] * dq + xi[0] * ddq) - self.lambda0 * dq
@@ -169,8 +174,9 @@ class TrajectoryGenerator:
         return -2.0 * w * (dP @ dq + P @ ddq) - self.lambda0 * dq
 
     # ---------------------------------------------------------------- integration
-    def _rhs(self, sched: ScheduleState, t: float, q: FloatArray, dq: FloatArray, delta: FloatArray
-             ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def _rhs(
+        self, sched: ScheduleState, t: float, q: FloatArray, dq: FloatArray, delta: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         xi = sched.xi(t)[0]
         ddq = self.acceleration(q, dq, xi)
         if self.filter.dynamic.any():
@@ -178,13 +184,18 @@ class TrajectoryGenerator:
             return dq, ddq, self.filter.delta_rate(delta, tau)
         return dq, ddq, delta
 
-    def _rk4(self, sched: ScheduleState, t: float, h: float, q: FloatArray, dq: FloatArray,
-             delta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def _rk4(
+        self,
+        sched: ScheduleState,
+        t: float,
+        h: float,
+        q: FloatArray,
+        dq: FloatArray,
+        delta: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         k1 = self._rhs(sched, t, q, dq, delta)
-        k2 = self._rhs(sched, t + 0.5 * h, q + 0.5 * h * k1[0], dq + 0.5 * h * k1[1],
-                       delta + 0.5 * h * k1[2])
-        k3 = self._rhs(sched, t + 0.5 * h, q + 0.5 * h * k2[0], dq + 0.5 * h * k2[1],
-                       delta + 0.5 * h * k2[2])
+        k2 = self._rhs(sched, t + 0.5 * h, q + 0.5 * h * k1[0], dq + 0.5 * h * k1[1], delta + 0.5 * h * k1[2])
+        k3 = self._rhs(sched, t + 0.5 * h, q + 0.5 * h * k2[0], dq + 0.5 * h * k2[1], delta + 0.5 * h * k2[2])
         k4 = self._rhs(sched, t + h, q + h * k3[0], dq + h * k3[1], delta + h * k3[2])
         s = h / 6.0
         return (
@@ -193,8 +204,9 @@ class TrajectoryGenerator:
             delta + s * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
         )
 
-    def _rk4_link(self, sched: ScheduleState, t: float, h: float, q: FloatArray, dq: FloatArray
-                  ) -> tuple[FloatArray, FloatArray]:
+    def _rk4_link(
+        self, sched: ScheduleState, t: float, h: float, q: FloatArray, dq: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
         """RK4 step of the link part (q_d, dq_d) alone."""
         a1 = self.acceleration(q, dq, sched.xi(t)[0])
         v2 = dq + 0.5 * h * a1
@@ -210,14 +222,18 @@ class TrajectoryGenerator:
         """RK4 substeps per sample so that the filter pole K/D satisfies h K/D <= 0.5."""
         return max(1, math.ceil(dt * self.filter.rate / 0.5 - 1e-12))
 
-    def _torque_second_derivative(self, sched: ScheduleState, t: float, q: FloatArray,
-                                  dq: FloatArray, h: float) -> FloatArray:
+    def _torque_second_derivative(
+        self, sched: ScheduleState, t: float, q: FloatArray, dq: FloatArray, h: float
+    ) -> FloatArray:
         """d^2 tau_d/dt^2 for the algebraic (D = 0) joints.
 
         Pinocchio 4.1's Python bindings expose no second-order RNEA derivatives, so this
-        is the 4th-order central difference of the exact d tau_d/dt along the generator's
-        own flow (RK4 over +-2h). Relative accuracy ~1e-9 for h ~ 1e-3 of a period.
+        is a 4th-order difference of the exact d tau_d/dt along the generator's own flow
+        (RK4 steps of h). The stencil is central, or one-sided where a ramp starts or ends
+        within 2h (the third derivative of xi jumps there). Relative accuracy ~1e-9 for
+        h ~ 1e-3 of a period.
         """
+
         def dtau_at(offset_steps: int) -> FloatArray:
             qq, vv = q.copy(), dq.copy()
             tt = t
@@ -230,8 +246,14 @@ class TrajectoryGenerator:
             j = self.jerk(qq, vv, a, xi, dxi)
             return self.filter.torque_rate(qq, vv, a, j)[1]
 
-        f = [dtau_at(k) for k in (-2, -1, 1, 2)]
-        return (f[0] - 8.0 * f[1] + 8.0 * f[2] - f[3]) / (12.0 * h)
+        ramps = (0.0, sched.ramp) if sched.ramp else (0.0,)
+        near = [s + r for s in sched.switch_times[1:] for r in ramps if abs(t - s - r) < 2.0 * h]
+        if not near:
+            f = [dtau_at(k) for k in (-2, -1, 1, 2)]
+            return (f[0] - 8.0 * f[1] + 8.0 * f[2] - f[3]) / (12.0 * h)
+        sign = 1 if t >= near[0] - 1e-12 else -1
+        f = [dtau_at(sign * k) for k in range(5)]
+        return sign * (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) / (12.0 * h)
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         """(q_d(0), dq_d(0)) = (q*, epsilon e)."""
@@ -255,9 +277,22 @@ class TrajectoryGenerator:
         m = self.substeps(dt)
         h = dt / m
         T = steps + 1
-        out = {k: np.empty((T, n)) for k in (
-            "q_d", "dq_d", "ddq_d", "dddq_d", "tau_d", "dtau_d", "theta_d", "dtheta_d",
-            "ddtheta_d", "xi", "dxi")}
+        out = {
+            k: np.empty((T, n))
+            for k in (
+                "q_d",
+                "dq_d",
+                "ddq_d",
+                "dddq_d",
+                "tau_d",
+                "dtau_d",
+                "theta_d",
+                "dtheta_d",
+                "ddtheta_d",
+                "xi",
+                "dxi",
+            )
+        }
         amp = np.empty(T)
         phase = np.empty(T, dtype=np.int64)
         q, dq = self.initial_state()
@@ -287,11 +322,13 @@ class TrajectoryGenerator:
                     f"the trajectory generator diverged at t={t + dt:.4g} s (q_d={q.tolist()}); "
                     "reduce |xi| or the amplitude target"
                 )
-            sched.advance(
-                (k + 1) * dt, float(np.max(desired_amplitude(q, dq, self.q_star, self.lambda0)))
-            )
+            sched.advance((k + 1) * dt, float(np.max(desired_amplitude(q, dq, self.q_star, self.lambda0))))
         return DesiredTrajectory(
-            t=np.arange(T) * dt, amplitude=amp, phase_index=phase,
-            phase_spans=sched.phase_spans(steps * dt), lambda0=self.lambda0, ramp=sched.ramp,
+            t=np.arange(T) * dt,
+            amplitude=amp,
+            phase_index=phase,
+            phase_spans=sched.phase_spans(steps * dt),
+            lambda0=self.lambda0,
+            ramp=sched.ramp,
             **out,
         )

@@ -52,7 +52,7 @@ def stiffness_embodiment(t: ArrayLike, K: ArrayLike, K_d: ArrayLike) -> float:
     Km = np.diag(Km) if Km.ndim == 1 else Km
     K_d = np.asarray(K_d, float)
     num = _trapz(np.linalg.norm(Km[None] - K_d, axis=(1, 2)), t)
-    return num / (np.linalg.norm(Km) * float(t[-1] - t[0]))
+    return num / (float(np.linalg.norm(Km)) * float(t[-1] - t[0]))
 
 
 def eigenvalue_variation(lambda1: ArrayLike, lambda0: float) -> float:
@@ -92,8 +92,7 @@ def window_mask(t: FloatArray, window: tuple[float, float]) -> np.ndarray:
     mask = (t >= window[0] - 0.5 * dt) & (t <= window[1] + 0.5 * dt)
     if mask.sum() < 2:
         raise ConfigurationError(
-            f"evaluation window {window} holds fewer than two samples; lengthen the sustain "
-            "phase or the run"
+            f"evaluation window {window} holds fewer than two samples; lengthen the sustain phase or the run"
         )
     return mask
 

@@ -1,12 +1,12 @@
-"""The SEA robot: a Pinocchio rigid-body model plus per-joint spring and motor parameters.
+r"""The SEA robot: a Pinocchio rigid-body model plus per-joint spring and motor parameters.
 
 This is the reduced flexible-joint model of Spong (1987), paper eq. (13)-(15):
 
 .. math::
 
-    M(q)\\ddot q + c(q,\\dot q) + g(q) = \\tau, \\qquad
-    B\\ddot\\theta + \\tau = \\tau_m, \\qquad
-    \\tau = K(\\theta - q) + D(\\dot\\theta - \\dot q).
+    M(q)\ddot q + c(q,\dot q) + g(q) = \tau, \qquad
+    B\ddot\theta + \tau = \tau_m, \qquad
+    \tau = K(\theta - q) + D(\dot\theta - \dot q).
 
 Pinocchio supplies M, c and g. The motor inertia B is *not* put into
 ``model.armature``: that would be the rigid-joint approximation. The motors are
@@ -180,8 +180,10 @@ class SeaRobot:
         return np.array(pin.computeCoriolisMatrix(self.model, self.data, self._q(q), self._q(v, "v")))
 
     def effective_stiffness(self, q: ArrayLike | None = None) -> FloatArray:
-        """K_eff = K + dg/dq(q) [Nm/rad], the stiffness of the linearised link dynamics with
-        motors held (SPEC §2). Defaults to q = q*."""
+        """Effective stiffness K_eff = K + dg/dq(q) [Nm/rad] (SPEC §2).
+
+        The stiffness of the linearised link dynamics with motors held; q defaults to q*.
+        """
         q = self.q_star if q is None else self._q(q)
         return np.diag(self.params.stiffness) + self.gravity_jacobian(q)
 

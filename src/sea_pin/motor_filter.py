@@ -1,12 +1,12 @@
-"""Motor filter (paper eq. 17-18, SPEC §4): desired link motion -> motor trajectory.
+r"""Motor filter (paper eq. 17-18, SPEC §4): desired link motion -> motor trajectory.
 
 With delta = theta_d - q_d the filter reads
 
 .. math::
 
-    D\\dot\\delta + K\\delta = \\tau_d, \\qquad
-    \\tau_d = M(q_d)\\ddot q_d + n(q_d, \\dot q_d)
-            = -D_d\\dot q_d - K_d(q_d - q^*) + n(q_d, \\dot q_d),
+    D\dot\delta + K\delta = \tau_d, \qquad
+    \tau_d = M(q_d)\ddot q_d + n(q_d, \dot q_d)
+            = -D_d\dot q_d - K_d(q_d - q^*) + n(q_d, \dot q_d),
 
 so the spring transmits exactly the desired joint torque and the Coriolis,
 centrifugal and gravity forces of the links are cancelled. Joints with D_i > 0
@@ -58,7 +58,7 @@ class MotorFilter:
         return tau, dtau_dq @ dq + dtau_dv @ ddq + M @ dddq
 
     def delta_rate(self, delta_dyn: FloatArray, tau: FloatArray) -> FloatArray:
-        """d delta/dt = D^-1 (tau_d - K delta) for the joints with D > 0."""
+        """D delta/dt = D^-1 (tau_d - K delta) for the joints with D > 0."""
         return (tau[self.dynamic] - self.K_dyn * delta_dyn) / self.D_dyn
 
     def initial_delta(self, tau: FloatArray) -> FloatArray:

@@ -68,11 +68,13 @@ class SeaParameters:
         set_(
             self,
             "deflection_limit",
-            as_positive_vector(
-                self.deflection_limit, n, "deflection_limit", allow_inf=True, unit="rad"
-            ),
+            as_positive_vector(self.deflection_limit, n, "deflection_limit", allow_inf=True, unit="rad"),
         )
-        set_(self, "torque_limit", as_positive_vector(self.torque_limit, n, "torque_limit", allow_inf=True))
+        set_(
+            self,
+            "torque_limit",
+            as_positive_vector(self.torque_limit, n, "torque_limit", allow_inf=True),
+        )
         set_(self, "kp", as_positive_vector(self.kp, n, "kp", unit="Nm/rad"))
         if self.kd is None:
             kd = 2.0 * np.sqrt(self.kp * self.motor_inertia)
@@ -176,8 +178,14 @@ class SeaParameters:
         n = len(joint_names) if joint_names is not None else int(np.size(sea["stiffness"]))
         per_joint = sea.pop("per_joint", {})
         names = tuple(sea.pop("joints", ())) or tuple(joint_names or ())
-        for key in ("stiffness", "damping", "motor_inertia", "gear_ratio", "deflection_limit",
-                    "torque_limit"):
+        for key in (
+            "stiffness",
+            "damping",
+            "motor_inertia",
+            "gear_ratio",
+            "deflection_limit",
+            "torque_limit",
+        ):
             if key in sea and np.ndim(sea[key]) == 0:
                 sea[key] = [sea[key]] * n
         for key in ("kp", "kd"):
@@ -186,8 +194,7 @@ class SeaParameters:
         for joint, overrides in per_joint.items():
             if joint not in names:
                 raise ParameterError(
-                    f"{source}: [sea.per_joint.{joint}] names no joint of the robot; joints: "
-                    f"{list(names)}"
+                    f"{source}: [sea.per_joint.{joint}] names no joint of the robot; joints: {list(names)}"
                 )
             i = names.index(joint)
             for key, value in overrides.items():

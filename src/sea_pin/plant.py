@@ -88,7 +88,7 @@ def check_state(x: FloatArray, t: float, n: int) -> None:
     what = "non-finite" if not np.all(np.isfinite(x)) else f"larger than {DIVERGENCE_BOUND:g}"
     raise DivergenceError(
         f"simulation diverged at t={t:.6g} s: state {what} (q={x[:n].tolist()}, "
-        f"dq={x[n:2 * n].tolist()}, theta={x[2 * n:3 * n].tolist()}, dtheta={x[3 * n:].tolist()}). "
+        f"dq={x[n : 2 * n].tolist()}, theta={x[2 * n : 3 * n].tolist()}, dtheta={x[3 * n :].tolist()}). "
         "Reduce the time step (more substeps or a higher rate), |xi| or the amplitude, or "
         "raise the motor gains.",
         time=t,

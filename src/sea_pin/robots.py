@@ -14,13 +14,13 @@ A parameter file is TOML::
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
+import tomllib
 
 from .errors import ParameterError, RobotFileError, RobotModelError
 from .model import SeaRobot, check_supported_joints
@@ -159,15 +159,20 @@ def load_robot(
         RobotModelError: Joints the flexible-joint model cannot handle.
         ParameterError: Bad parameter values.
     """
-    param_file, urdf_override = _resolve_parameter_file(robot)
-    if params is not None and not isinstance(params, SeaParameters | Mapping):
-        param_file = Path(params)
+    explicit = params is not None and not isinstance(params, SeaParameters | Mapping)
+    if explicit and str(robot).endswith(".urdf"):
+        if not Path(str(robot)).is_file():
+            raise RobotFileError(f"URDF '{robot}' does not exist; check the path")
+        urdf_override: Path | None = Path(str(robot))
+        param_file = Path(str(params))
+    else:
+        param_file, urdf_override = _resolve_parameter_file(robot)
+        if explicit:
+            param_file = Path(str(params))
     spec = read_toml(param_file, "parameter file")
     if isinstance(params, Mapping):
         spec = {**spec, **params}
-    model, visual, collision, urdf_path, pkg = _load_pinocchio(
-        spec, param_file.parent, urdf_override
-    )
+    model, visual, collision, urdf_path, pkg = _load_pinocchio(spec, param_file.parent, urdf_override)
     model, visual, collision = _lock_joints(model, visual, collision, spec.get("locked_joints", {}))
     try:
         check_supported_joints(model)
@@ -185,8 +190,9 @@ def load_robot(
                 f"{list(names)} (order matters)"
             )
     if overrides:
-        sea = sea.replace(**{k: (np.asarray(v, float) if k != "kd" or v is not None else v)
-                             for k, v in overrides.items()})
+        sea = sea.replace(
+            **{k: (np.asarray(v, float) if k != "kd" or v is not None else v) for k, v in overrides.items()}
+        )
     return SeaRobot(
         model,
         sea,

@@ -72,9 +72,9 @@ class Phase:
                 raise ConfigurationError(f"phase '{self.name}': {key}={value!r} must be positive")
         xi = self.xi
         if np.ndim(xi) == 0:
-            object.__setattr__(self, "xi", float(xi))  # type: ignore[arg-type]
+            object.__setattr__(self, "xi", float(np.asarray(xi)))
         else:
-            object.__setattr__(self, "xi", tuple(float(x) for x in xi))  # type: ignore[arg-type]
+            object.__setattr__(self, "xi", tuple(float(x) for x in np.atleast_1d(xi)))
         xis = np.atleast_1d(np.asarray(self.xi, float))
         if not np.all(np.isfinite(xis)):
             raise ConfigurationError(f"phase '{self.name}': xi={self.xi!r} must be finite")
@@ -85,7 +85,7 @@ class Phase:
             )
 
     def xi_vector(self, n: int) -> FloatArray:
-        """xi as an (n,) vector."""
+        """Xi as an (n,) vector."""
         xi = np.asarray(self.xi, float)
         if xi.ndim == 0:
             return np.full(n, float(xi))
@@ -98,7 +98,10 @@ class Phase:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain representation for experiment files and summaries."""
-        out: dict[str, Any] = {"name": self.name, "xi": self.xi if np.ndim(self.xi) == 0 else list(self.xi)}
+        out: dict[str, Any] = {
+            "name": self.name,
+            "xi": self.xi if isinstance(self.xi, float) else list(self.xi),
+        }
         for key in ("duration", "periods", "until_amplitude", "max_duration"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
@@ -123,8 +126,7 @@ class DampingSchedule:
             raise ConfigurationError("a damping schedule needs at least one phase")
         if self.transition is not None and (not np.isfinite(self.transition) or self.transition < 0):
             raise ConfigurationError(
-                f"transition={self.transition!r} must be >= 0 seconds (0 = step, omit for a "
-                "quarter period)"
+                f"transition={self.transition!r} must be >= 0 seconds (0 = step, omit for a quarter period)"
             )
 
     @classmethod
@@ -154,11 +156,18 @@ class DampingSchedule:
             raise ConfigurationError("give exactly one of amplitude= or excite_duration=")
         return cls(
             (
-                Phase("excite", tuple(xi_excite) if np.ndim(xi_excite) else float(xi_excite),  # type: ignore[arg-type]
-                      duration=excite_duration, until_amplitude=amplitude),
+                Phase(
+                    "excite",
+                    tuple(xi_excite) if np.ndim(xi_excite) else float(xi_excite),  # type: ignore[arg-type]
+                    duration=excite_duration,
+                    until_amplitude=amplitude,
+                ),
                 Phase("sustain", 0.0, periods=sustain_periods),
-                Phase("stop", tuple(xi_stop) if np.ndim(xi_stop) else float(xi_stop),  # type: ignore[arg-type]
-                      duration=stop_duration),
+                Phase(
+                    "stop",
+                    tuple(xi_stop) if np.ndim(xi_stop) else float(xi_stop),  # type: ignore[arg-type]
+                    duration=stop_duration,
+                ),
             ),
             transition,
         )
@@ -182,7 +191,14 @@ class DampingSchedule:
                 raise ConfigurationError(f"[[schedule.phase]] #{i + 1}: unknown keys {sorted(extra)}")
             if "xi" not in p:
                 raise ConfigurationError(f"[[schedule.phase]] #{i + 1} needs 'xi'")
-            built.append(Phase(**{"name": p.get("name", f"phase{i + 1}"), **{k: v for k, v in p.items() if k != "name"}}))
+            built.append(
+                Phase(
+                    **{
+                        "name": p.get("name", f"phase{i + 1}"),
+                        **{k: v for k, v in p.items() if k != "name"},
+                    }
+                )
+            )
         transition = data.get("transition")
         if transition == "step":
             transition = 0.0
@@ -207,8 +223,11 @@ class DampingSchedule:
         ramp = period / 4.0 if self.transition is None else float(self.transition)
         xis = [p.xi_vector(n) for p in self.phases]
         for p in self.phases:
-            length = p.duration if p.duration is not None else (
-                p.periods * period if p.periods is not None else None)
+            length = (
+                p.duration
+                if p.duration is not None
+                else (p.periods * period if p.periods is not None else None)
+            )
             if length is not None and ramp > 0 and length < ramp - 1e-12:
                 raise ConfigurationError(
                     f"phase '{p.name}' lasts {length:.4g} s, shorter than the {ramp:.4g} s "
@@ -240,7 +259,7 @@ class ScheduleState:
         return self.schedule.phases[self.index]
 
     def xi(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """xi(t), dxi/dt and d^2xi/dt^2 for the current phase (valid for t >= its start)."""
+        """Damping ratio, its rate and its curvature at t, for the current phase (t >= its start)."""
         target = self.xis[self.index]
         zero = np.zeros_like(target)
         if self.xi_from is None or self.ramp == 0.0:

@@ -22,8 +22,7 @@ def _square_pair(K: ArrayLike, M: ArrayLike) -> tuple[FloatArray, FloatArray]:
     M = np.asarray(M, dtype=float)
     if K.ndim != 2 or K.shape[0] != K.shape[1] or K.shape != M.shape:
         raise DimensionError(
-            f"stiffness and mass matrices must be square and equal in shape, got {K.shape} and "
-            f"{M.shape}"
+            f"stiffness and mass matrices must be square and equal in shape, got {K.shape} and {M.shape}"
         )
     return K, M
 
@@ -111,7 +110,11 @@ def motor_loop_margin(kp: ArrayLike, motor_inertia: ArrayLike, lambda_max: float
 
 
 def two_mass_modes(
-    M: ArrayLike, B: ArrayLike, K: ArrayLike, K_link: ArrayLike, K_motor_extra: ArrayLike | None = None
+    M: ArrayLike,
+    B: ArrayLike,
+    K: ArrayLike,
+    K_link: ArrayLike,
+    K_motor_extra: ArrayLike | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Eigenvalues of the linearised link+motor system (2n DoF).
 

@@ -1,0 +1,151 @@
+"""Trajectory generator (eq. 16, 21) and damping schedule (SPEC §3-4)."""
+
+import numpy as np
+import pytest
+
+from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
+from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.schedule import desired_amplitude, smoothstep5
+
+LOCKSTEP = 1e-9  # rad
+
+
+@pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
+def test_equal_xi_along_one_one_moves_joints_in_lockstep(name):
+    robot = load_robot(name)
+    sh = shape_robot(robot)
+    sched = DampingSchedule.excite_sustain_stop(amplitude=0.3)
+    d = TrajectoryGenerator(robot, sh, sched, Seed(1e-3, (1.0, 1.0))).run(3.0, robot.params.dt)
+    assert np.max(np.abs(d.q_d[:, 0] - d.q_d[:, 1])) <= LOCKSTEP
+    assert np.max(np.abs(d.dq_d[:, 0] - d.dq_d[:, 1])) <= LOCKSTEP
+    assert d.amplitude.max() > 0.3  # it really oscillated
+    # ... while the motors do not move in lockstep (they must shape the one-mode behaviour)
+    assert np.max(np.abs(d.theta_d[:, 0] - d.theta_d[:, 1])) > 1e-3
+
+
+def test_amplitude_grows_as_exp_of_minus_xi_sqrt_lambda0_t():
+    robot = load_robot("paper-sim")
+    sh = shape_robot(robot)
+    xi, eps = -0.05, 1e-3
+    d = TrajectoryGenerator(robot, sh, DampingSchedule.constant(xi), Seed(eps, (1.0, 1.0))).run(
+        6.0, robot.params.dt
+    )
+    w = sh.omega0
+    wd = w * np.sqrt(1 - xi**2)
+    envelope = eps / np.sqrt(2) / wd * np.exp(-xi * w * d.t)
+    analytic = envelope * np.sin(wd * d.t)
+    rel = np.abs(d.q_d[:, 0] - analytic) / envelope
+    assert rel.max() < 1e-6, rel.max()
+    assert envelope[-1] / envelope[0] == pytest.approx(np.exp(-xi * w * 6.0))
+    assert np.exp(-xi * w * 6.0) > 2.0  # a real growth, not a flat line
+
+
+def test_amplitude_trigger_switches_within_one_step():
+    robot = load_robot("paper-hw")
+    sh = shape_robot(robot)
+    target = 0.1
+    sched = DampingSchedule.excite_sustain_stop(amplitude=target)
+    d = TrajectoryGenerator(robot, sh, sched, Seed(1e-3, (1.0, 1.0))).run(1.0, robot.params.dt)
+    name, t0, t_switch = d.phase_spans[0]
+    assert name == "excite" and d.phase_spans[1][0] == "sustain"
+    k = int(round(t_switch / robot.params.dt))
+    assert d.phase_index[k] == 1 and d.phase_index[k - 1] == 0
+    assert d.amplitude[k] >= target > d.amplitude[k - 1]
+    assert d.amplitude[k] - target <= d.amplitude[k] - d.amplitude[k - 1]
+
+
+def test_schedule_ramp_is_c2_and_reaches_target():
+    s, ds, dds = zip(*(smoothstep5(x) for x in np.linspace(-0.1, 1.1, 1201)), strict=True)
+    assert s[0] == 0 and s[-1] == 1 and ds[0] == ds[-1] == 0 and dds[0] == dds[-1] == 0
+    assert np.max(np.abs(np.diff(s))) < 2e-3 and np.max(np.abs(np.diff(ds))) < 0.1
+    robot = load_robot("paper-sim")
+    sh = shape_robot(robot)
+    d = TrajectoryGenerator(
+        robot, sh, DampingSchedule.excite_sustain_stop(amplitude=0.1), Seed(1e-3, (1, 1))
+    ).run(3.0, robot.params.dt)
+    xi = d.xi[:, 0]
+    assert xi[0] == pytest.approx(-0.42 / np.sqrt(2))
+    assert np.max(np.abs(np.diff(xi))) < 0.02  # no step
+    sustain = d.phase_spans[1]
+    k = int(round((sustain[1] + d.ramp) / robot.params.dt)) + 1
+    assert xi[k] == 0.0
+    assert d.ramp == pytest.approx(sh.period / 4)
+
+
+def test_step_transition_is_an_explicit_choice():
+    sched = DampingSchedule.excite_sustain_stop(amplitude=0.1, transition=0.0)
+    robot = load_robot("paper-sim")
+    d = TrajectoryGenerator(robot, shape_robot(robot), sched, Seed(1e-3, (1, 1))).run(2.0, 1e-3)
+    assert np.max(np.abs(np.diff(d.xi[:, 0]))) == pytest.approx(0.42 / np.sqrt(2))
+
+
+def test_per_mode_excitation_converges_to_the_excited_mode():
+    robot = load_robot("paper-sim")
+    sh = shape_robot(robot)
+    sched = DampingSchedule(
+        (
+            Phase("excite", (-0.2, 0.5), until_amplitude=0.05),
+            Phase("sustain", (0.0, 0.5), periods=3),
+        )
+    )
+    d = TrajectoryGenerator(robot, sh, sched, Seed(1e-3, (1.0, 1.0))).run(4.0, 1e-3)
+    e = d.q_d[-1000:] - sh.q_star
+    shape = sh.mode_shapes[:, 0] / np.linalg.norm(sh.mode_shapes[:, 0])
+    big = np.linalg.norm(e, axis=1) > 0.3 * np.linalg.norm(e, axis=1).max()
+    cos = np.abs(e[big] @ shape) / np.linalg.norm(e[big], axis=1)
+    assert cos.min() > 0.995
+
+
+def test_per_mode_jerk_matches_finite_difference():
+    robot = load_robot("paper-hw")
+    sh = shape_robot(robot)
+    sched = DampingSchedule((Phase("a", (-0.3, 0.2)),), 0.0)
+    gen = TrajectoryGenerator(robot, sh, sched)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, dq = rng.uniform(-1, 1, 2), rng.uniform(-3, 3, 2)
+        xi, dxi = np.array([-0.3, 0.2]), np.array([0.7, -0.4])
+        a = gen.acceleration(q, dq, xi)
+        h = 1e-6
+        fd = (
+            gen.acceleration(q + h * dq, dq + h * a, xi + h * dxi)
+            - gen.acceleration(q - h * dq, dq - h * a, xi - h * dxi)
+        ) / (2 * h)
+        np.testing.assert_allclose(gen.jerk(q, dq, a, xi, dxi), fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+
+
+def test_per_mode_damping_matches_eq12():
+    robot = load_robot("paper-sim")
+    sh = shape_robot(robot)
+    gen = TrajectoryGenerator(robot, sh, DampingSchedule((Phase("a", (-0.3, 0.2)),), 0.0))
+    q, dq = np.array([0.3, -0.4]), np.array([1.0, 2.0])
+    M = robot.mass_matrix(q)
+    D_d = sh.modal_damping(M, [-0.3, 0.2])
+    expected = -np.linalg.solve(M, D_d @ dq + sh.lambda0 * M @ (q - sh.q_star))
+    np.testing.assert_allclose(gen.acceleration(q, dq, np.array([-0.3, 0.2])), expected, rtol=1e-12)
+
+
+def test_amplitude_helper():
+    a = desired_amplitude([0.3, 0.0], [0.0, 2.0], [0.0, 0.0], 4.0)
+    np.testing.assert_allclose(a, [0.3, 1.0])
+
+
+def test_schedule_errors():
+    with pytest.raises(ConfigurationError, match="only one of"):
+        Phase("x", -0.1, duration=1.0, until_amplitude=0.2)
+    with pytest.raises(ConfigurationError, match="never"):
+        Phase("x", 0.0, until_amplitude=0.2)
+    with pytest.raises(ConfigurationError, match="transition"):
+        DampingSchedule((Phase("x", -0.1),), -1.0)
+    with pytest.raises(ConfigurationError, match="shorter than"):
+        DampingSchedule((Phase("x", -0.1, duration=0.001), Phase("y", 0.0)), 0.5).start(2, 100.0)
+    with pytest.raises(ConfigurationError, match="per-mode xi"):
+        Phase("x", (-0.1, 0.1, 0.2)).xi_vector(2)
+    with pytest.raises(ParameterError, match="epsilon"):
+        Seed(0.0)
+    with pytest.raises(ParameterError, match="zero vector"):
+        Seed(1e-3, (0.0, 0.0)).velocity(shape_robot(load_robot("paper-sim")))
+    robot = load_robot("paper-sim")
+    sched = DampingSchedule((Phase("excite", -0.01, until_amplitude=5.0, max_duration=0.5), Phase("s", 0.0)))
+    with pytest.raises(ConfigurationError, match="waited"):
+        TrajectoryGenerator(robot, shape_robot(robot), sched).run(2.0, 1e-3)

@@ -1,0 +1,77 @@
+"""The flexible-joint plant: energy conservation and dissipation, divergence detection."""
+
+import numpy as np
+import pytest
+
+from sea_pin import DivergenceError, FlexibleJointPlant, load_robot
+from sea_pin.experiment import Experiment, auto_substeps, run_experiment
+from sea_pin.shaping import shape_robot
+
+ENERGY_DRIFT = 1e-6  # relative, over 10 s at the default step (1 kHz, auto_substeps)
+
+
+@pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
+def test_passive_energy_conserved_without_damping(name):
+    robot = load_robot(name).replace(damping=[0.0, 0.0])
+    plant = FlexibleJointPlant(robot)
+    substeps = auto_substeps(robot, shape_robot(robot))
+    assert substeps == {"paper-sim": 4, "paper-hw": 5}[name]
+    x0 = np.array([0.4, -0.3, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0])  # springs deflected, at rest
+    t, xs = plant.simulate_passive(x0, 10.0, robot.params.dt, substeps=substeps)
+    E = np.array([plant.energy(x) for x in xs[::10]])
+    assert E[0] > 0
+    drift = np.max(np.abs(E - E[0])) / E[0]
+    assert drift < ENERGY_DRIFT, drift
+    # the motion is not trivial: the links swing by a good fraction of a radian
+    assert np.ptp(xs[:, 0]) > 0.3
+
+
+@pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
+def test_passive_energy_never_increases_with_damping(name):
+    robot = load_robot(name)
+    plant = FlexibleJointPlant(robot)
+    x0 = np.array([0.4, -0.3, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0])
+    _, xs = plant.simulate_passive(x0, 5.0, robot.params.dt, substeps=2)
+    E = np.array([plant.energy(x) for x in xs])
+    steps = np.diff(E)
+    assert np.all(steps <= 1e-12 * E[0]), steps.max()
+    assert E[-1] < 0.5 * E[0]
+
+
+def _energy_rate(robot, plant, x, tau):
+    """dE/dt along the plant's own derivative, with dM/dt = C + C^T."""
+    q, dq, th, dth = x[:2], x[2:4], x[4:6], x[6:]
+    xd = plant.derivative(x, tau)
+    C = robot.coriolis_matrix(q, dq)
+    M = robot.mass_matrix(q)
+    p = robot.params
+    return (
+        dq @ M @ xd[2:4]
+        + 0.5 * dq @ (C + C.T) @ dq
+        + dth @ (p.motor_inertia * xd[6:])
+        + (th - q) @ (p.stiffness * (dth - dq))
+    )
+
+
+@pytest.mark.parametrize("tau", [np.zeros(2), np.array([0.3, -0.2])])
+@pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
+def test_energy_balance(name, tau):
+    # dE/dt = tau_m . dtheta - (dtheta - dq)^T D (dtheta - dq)
+    robot = load_robot(name)
+    plant = FlexibleJointPlant(robot)
+    x = np.array([0.2, -0.1, 0.05, 0.3, 0.0, 0.1, -0.2, 0.4])
+    rel = x[6:] - x[2:4]
+    expected = tau @ x[6:] - rel @ (robot.params.damping * rel)
+    assert _energy_rate(robot, plant, x, tau) == pytest.approx(expected, rel=1e-10, abs=1e-14)
+
+
+def test_divergence_is_caught_at_its_step(tmp_path):
+    # a motor loop far too stiff for the 1 kHz hold is unstable: K_D h / B >> 2
+    exp = Experiment(robot="paper-hw", duration=2.0, sea={"kp": [1e7, 1e7]})
+    with pytest.raises(DivergenceError) as info:
+        run_experiment(exp)
+    err = info.value
+    assert 0 < err.time < 2.0
+    assert f"t={err.time:.6g} s" in str(err)
+    assert err.state.shape == (8,)
+    assert not np.all(np.isfinite(err.state)) or np.max(np.abs(err.state)) >= 1e6
