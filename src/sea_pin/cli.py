@@ -88,8 +88,6 @@ def build_experiment(args: argparse.Namespace) -> Experiment:
     sea: dict[str, Any] = {}
     if getattr(args, "robot", None):
         changes["robot"] = args.robot
-        if not args.experiment:
-            changes["seed"] = exp.seed if args.robot in ("paper-sim", "paper-hw") else type(exp.seed)()
     if getattr(args, "stiffness", None) is not None:
         sea["stiffness"] = args.stiffness
     if getattr(args, "kp", None) is not None:

@@ -74,7 +74,10 @@ OVERRIDABLE = (
 )
 
 #: Default excitation amplitude targets [rad] of the bundled robots.
-DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15}
+DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15, "ur5": 0.1, "panda": 0.1}
+
+#: Robots whose default seed direction is (1, 1): the paper excites along it (SPEC §9).
+LOCKSTEP_ROBOTS = ("paper-sim", "paper-hw")
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,8 @@ class Experiment:
         robot: Bundled name or path to a parameter/URDF file.
         sea: Overrides of SEA parameters (keys of :data:`OVERRIDABLE`).
         schedule: Damping schedule (``None`` = the default excite-sustain-stop).
-        seed: Initial velocity seed.
+        seed: Initial velocity seed; ``None`` = along (1, ..., 1) for the paper's robots
+            (the links then coincide, SPEC §9) and along the first intrinsic mode otherwise.
         duration: Run length [s].
         substeps: RK4 plant steps per controller sample; ``None`` = :func:`auto_substeps`.
         mode: Intrinsic mode that sets lambda0.
@@ -100,7 +104,7 @@ class Experiment:
     robot: str = "paper-sim"
     sea: dict[str, Any] = field(default_factory=dict)
     schedule: DampingSchedule | None = None
-    seed: Seed = Seed(direction=(1.0, 1.0))
+    seed: Seed | None = None
     duration: float = 10.0
     substeps: int | None = None
     mode: int = 0
@@ -174,7 +178,7 @@ class Experiment:
             "mode": self.mode,
             "passive": self.passive,
             "feedforward": self.feedforward,
-            "seed": self.seed.to_dict(),
+            "seed": self.resolved_seed().to_dict(),
             "sea": {
                 k: (list(np.atleast_1d(v).astype(float)) if k != "rate_hz" else float(v))
                 for k, v in self.sea.items()
@@ -218,6 +222,12 @@ class Experiment:
                     changes[k] = as_vector(v, robot.n, k)
             robot = robot.replace(**changes)
         return robot
+
+    def resolved_seed(self) -> Seed:
+        """The seed, or the default for this robot (see ``seed``)."""
+        if self.seed is not None:
+            return self.seed
+        return Seed(direction=(1.0, 1.0)) if self.robot in LOCKSTEP_ROBOTS else Seed()
 
     def resolved_schedule(self) -> DampingSchedule:
         """The schedule, or the robot's default excite-sustain-stop schedule."""
@@ -510,7 +520,7 @@ def parameters_block(
         "urdf": robot.urdf_path,
         **robot.params.to_dict(),
         "schedule": None if schedule is None else schedule.to_dict(),
-        "seed": experiment.seed.to_dict(),
+        "seed": experiment.resolved_seed().to_dict(),
         "integrator": integrator,
         "experiment": experiment.to_dict(),
     }
@@ -558,7 +568,7 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     if experiment.passive:
         return _run_passive(robot, experiment, shaping, common, integrator, substeps)
     schedule = experiment.resolved_schedule()
-    gen = TrajectoryGenerator(robot, shaping, schedule, experiment.seed)
+    gen = TrajectoryGenerator(robot, shaping, schedule, experiment.resolved_seed())
     integrator["generator_substeps"] = gen.substeps(dt)
     desired = gen.run(experiment.duration, dt)
     xs, taus = simulate_closed_loop(robot, desired, substeps, experiment.feedforward)
@@ -607,11 +617,18 @@ def _run_passive(
     plant = FlexibleJointPlant(robot)
     x0 = np.concatenate((q0, np.zeros(n), th0, np.zeros(n)))
     dt = robot.params.dt
-    t, xs = plant.simulate_passive(x0, experiment.duration, dt, substeps)
+    # At rest (no initial state) the motors get their static torque K (theta* - q*) = g(q*),
+    # held constant: with tau_m = 0 the loaded springs would push the free motors back and the
+    # arm would fall. Without gravity this is tau_m = 0, as before.
+    at_rest = experiment.initial_q is None and experiment.initial_theta is None
+    tau_hold = robot.gravity(robot.q_star) if at_rest else np.zeros(n)
+    t, xs = plant.simulate_passive(x0, experiment.duration, dt, substeps, tau_hold)
     q, dq, th, dth = xs[:, :n], xs[:, n : 2 * n], xs[:, 2 * n : 3 * n], xs[:, 3 * n :]
     lambda1 = first_eigenvalue_batch(shaping.K_eff, mass_matrices(robot, q))
-    taus = np.zeros_like(q)
-    e0, e1 = plant.energy(xs[0]), plant.energy(xs[-1])
+    taus = np.tile(tau_hold, (len(t), 1))
+    # a constant torque is conservative with potential -tau_hold . theta
+    e0 = plant.energy(xs[0]) - float(tau_hold @ th[0])
+    e1 = plant.energy(xs[-1]) - float(tau_hold @ th[-1])
     limits = limit_report(robot, t, q, th, taus)
     try:
         alpha = motion_embodiment(t, dq, dth)

@@ -62,16 +62,25 @@ class FlexibleJointPlant:
         return x
 
     def simulate_passive(
-        self, x0: FloatArray, duration: float, dt: float, substeps: int = 1
+        self,
+        x0: FloatArray,
+        duration: float,
+        dt: float,
+        substeps: int = 1,
+        tau_m: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """Run with tau_m = 0 from x0; returns (t (T,), x (T, 4n))."""
+        """Run from x0 with a constant motor torque tau_m [Nm] (default 0: free motors).
+
+        Returns:
+            ``(t, x)`` with shapes (T,) and (T, 4n).
+        """
         steps = int(round(duration / dt))
         xs = np.empty((steps + 1, 4 * self.n))
         xs[0] = x0
-        zero = np.zeros(self.n)
+        held = np.zeros(self.n) if tau_m is None else np.array(tau_m, dtype=float)
         x = np.array(x0, dtype=float)
         for k in range(steps):
-            x = self.advance(x, zero, dt, substeps, k * dt)
+            x = self.advance(x, held, dt, substeps, k * dt)
             xs[k + 1] = x
         return np.arange(steps + 1) * dt, xs
 

@@ -285,7 +285,8 @@ class ScheduleState:
         elif p.periods is not None:
             done = elapsed >= p.periods * self.period - tol
         elif p.until_amplitude is not None and elapsed >= self.ramp - tol:
-            growing = float(np.max(self.xis[self.index])) < 0
+            # growing if any mode injects energy (per-mode phases damp the other modes)
+            growing = float(np.min(self.xis[self.index])) < 0
             done = amplitude >= p.until_amplitude if growing else amplitude <= p.until_amplitude
             if not done and p.max_duration is not None and elapsed > p.max_duration:
                 raise ConfigurationError(
