@@ -1,0 +1,736 @@
+"""Meshcat views of a run: the links, a translucent "motor ghost" and the desired motion.
+
+The robot is drawn twice with Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer`:
+solid at the link positions q, and as a translucent ghost at the motor positions theta
+(both link side, SPEC §1), so the spring deflection theta - q is visible at a glance.
+The desired trajectory q_d is drawn as the path of the end effector (a meshcat line) and,
+optionally, as a faint third robot. Links can be coloured by their spring deflection
+relative to ``robot.params.deflection_limit``.
+
+A run is recorded into a :class:`meshcat.animation.Animation` and exported as ONE
+standalone HTML page (meshcat's ``static_html``) that plays in any browser with no
+server running. Meshcat's own server (``meshcat.Visualizer()``) binds its web port on all
+interfaces; :func:`start_server` starts the same server bound to 127.0.0.1 only.
+
+This module is not imported by ``import sea_pin`` (meshcat is a heavy optional view).
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import re
+import subprocess
+import sys
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+with warnings.catch_warnings():
+    # meshcat 0.3.2 imports pyzmq's deprecated zmq.eventloop.ioloop
+    warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
+    import meshcat
+    import meshcat.animation
+    import meshcat.geometry as mg
+    import umsgpack
+    from pinocchio.visualize import MeshcatVisualizer
+    from pinocchio.visualize.meshcat_visualizer import (
+        applyScalingOnHomegeneousTransform,
+        loadMesh,
+    )
+
+from ._validation import FloatArray
+from .errors import (
+    ConfigurationError,
+    DimensionError,
+    ParameterError,
+    RobotFileError,
+    RobotModelError,
+)
+from .experiment import Experiment, ExperimentResult, run_experiment
+from .model import SeaRobot
+from .robots import load_robot
+
+__all__ = [
+    "DEFLECTION_COLOR",
+    "DESIRED_COLOR",
+    "GHOST_COLOR",
+    "SeaViewer",
+    "add_arguments",
+    "animation_duration",
+    "export_result_html",
+    "run",
+    "scene_commands",
+    "start_server",
+    "stop_server",
+    "view_result",
+]
+
+#: Default RGBA of the motor ghost (translucent orange).
+GHOST_COLOR = (1.0, 0.5, 0.0, 0.4)
+#: Default RGBA of the desired end-effector path and the faint desired robot (green).
+DESIRED_COLOR = (0.0, 0.65, 0.2, 0.25)
+#: RGB a link reaches when its spring deflection equals its limit.
+DEFLECTION_COLOR = (0.9, 0.05, 0.05)
+
+#: Root node of everything sea_pin draws; the robots live below it.
+ROOT = "sea_pin"
+
+_VERTICAL_FOV_DEG = 75.0  # meshcat's default perspective camera
+_FILL = 1.15  # margin around the swept bounding box when framing the camera
+
+# A meshcat server whose tornado web app listens on 127.0.0.1 only (meshcat 0.3.2's
+# ``app.listen(port)`` would bind every interface).
+_LOOPBACK_SERVER = """
+import tornado.web
+_listen = tornado.web.Application.listen
+def _loopback_listen(self, port, address="", **kwargs):
+    return _listen(self, port, address="127.0.0.1", **kwargs)
+tornado.web.Application.listen = _loopback_listen
+from meshcat.servers.zmqserver import main
+main()
+"""
+
+
+# ---------------------------------------------------------------------------- server
+def start_server(timeout: float = 20.0) -> meshcat.Visualizer:
+    """Start a meshcat server on 127.0.0.1 (zmq and web) and connect a visualizer to it.
+
+    Ports are meshcat's defaults (zmq 6000, web 7000) or the next free ones.
+    Close it with :func:`stop_server` (or :meth:`SeaViewer.close`).
+
+    Args:
+        timeout: Seconds to wait for the server to announce its URLs.
+
+    Raises:
+        ConfigurationError: The server did not start.
+    """
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-c", _LOOPBACK_SERVER],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    assert proc.stdout is not None
+    urls: dict[str, str] = {}
+    deadline = time.monotonic() + timeout
+    while len(urls) < 2:
+        line = proc.stdout.readline().decode("utf-8").strip()
+        key, _, value = line.partition("=")
+        if key in ("zmq_url", "web_url"):
+            urls[key] = value
+        if (not line and proc.poll() is not None) or time.monotonic() > deadline:
+            _kill(proc)
+            raise ConfigurationError(
+                f"the meshcat server did not start (exit code {proc.returncode}); run "
+                f"'{sys.executable} -m meshcat.servers.zmqserver' to see why"
+            )
+    # ViewerWindow.__init__ would open (and leak) a second socket to ask for the URL we know
+    window = meshcat.visualizer.ViewerWindow.__new__(meshcat.visualizer.ViewerWindow)
+    window.server_proc, window.zmq_url, window.web_url = proc, urls["zmq_url"], urls["web_url"]
+    window.connect_zmq()
+    return meshcat.Visualizer(window=window)
+
+
+def _kill(proc: subprocess.Popen[bytes]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+    if proc.stdout is not None:
+        proc.stdout.close()
+
+
+def stop_server(vis: meshcat.Visualizer) -> None:
+    """Close the visualizer's zmq socket and end the server process it started (if any)."""
+    window = vis.window
+    socket = getattr(window, "zmq_socket", None)
+    if socket is not None and not socket.closed:
+        socket.close(linger=0)
+    proc = getattr(window, "server_proc", None)
+    if proc is not None:
+        _kill(proc)
+        window.server_proc = None
+
+
+# --------------------------------------------------------------------- page content
+_FETCH = re.compile(
+    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
+    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
+    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
+)
+# The order in which the page replays the scene: objects before the properties that
+# recolour them (a property on a group only reaches children that already exist), and
+# the animation last (it binds to the objects it animates).
+_ORDER = {"set_object": 0, "set_property": 1, "set_transform": 2, "delete": 3, "set_animation": 4}
+
+_REPLAY = """
+(function () {
+  var commands = %s;
+  var errors = [];
+  for (var i = 0; i < commands.length; i++) {
+    var bin = atob(commands[i]);
+    var bytes = new Uint8Array(bin.length);
+    for (var j = 0; j < bin.length; j++) { bytes[j] = bin.charCodeAt(j); }
+    try { viewer.handle_command_bytearray(bytes); } catch (err) { errors.push(String(err)); }
+  }
+  var info = document.createElement("div");
+  info.id = "sea-pin-info";
+  info.style.display = "none";
+  info.dataset.commands = String(commands.length);
+  info.dataset.errors = JSON.stringify(errors);
+  info.dataset.animationDuration = String(viewer.animator.duration);
+  info.dataset.animationClips = String(viewer.animator.actions.length);
+  document.body.appendChild(info);
+})();
+"""
+
+
+def scene_commands(html: str) -> list[dict[str, Any]]:
+    """Decode the meshcat commands embedded in a page, in replay order.
+
+    Reads pages written by :meth:`SeaViewer.export_html` or by meshcat's ``static_html``.
+
+    Returns:
+        One dict per command (``type``, ``path`` and the command's payload).
+    """
+    blobs = [m.group(1) for m in _FETCH.finditer(html)]
+    if not blobs:
+        match = re.search(r"var commands = (\[.*?\]);", html, re.S)
+        blobs = json.loads(match.group(1)) if match else []
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def animation_duration(html: str) -> float:
+    """Duration [s] of the animation embedded in a page.
+
+    The last key frame over the clip's fps, as three.js's ``AnimationClip.parse`` computes it.
+
+    Raises:
+        ConfigurationError: The page holds no animation.
+    """
+    anims = [c for c in scene_commands(html) if c["type"] == "set_animation"]
+    if not anims:
+        raise ConfigurationError("the page holds no meshcat animation; export it with export_html")
+    return max(key["time"] / clip["clip"]["fps"]
+               for clip in anims[-1]["animations"]
+               for track in clip["clip"]["tracks"]
+               for key in track["keys"][-1:])
+
+
+def _standalone(html: str) -> str:
+    """Replace meshcat's asynchronous ``fetch`` replay by an ordered synchronous one."""
+    blobs = [m.group(1) for m in _FETCH.finditer(html)]
+    if not blobs:
+        raise ConfigurationError(
+            "meshcat's static page has an unexpected layout (meshcat 0.3.2 is required)"
+        )
+    types = [umsgpack.unpackb(base64.b64decode(b))["type"] for b in blobs]
+    order = sorted(range(len(blobs)), key=lambda i: _ORDER.get(types[i], 3))
+    replay = _REPLAY % json.dumps([blobs[i] for i in order])
+    start = _FETCH.search(html)
+    assert start is not None
+    last = list(_FETCH.finditer(html))[-1]
+    return html[: start.start()] + replay + html[last.end() :]
+
+
+# ------------------------------------------------------------------------- the viewer
+def _rgba(color: Sequence[float], name: str) -> tuple[float, float, float, float]:
+    values = [float(c) for c in color]
+    if len(values) == 3:
+        values.append(1.0)
+    if len(values) != 4 or not all(0.0 <= c <= 1.0 for c in values):
+        raise ParameterError(
+            f"{name}={tuple(color)!r}: expected RGB or RGBA with entries in [0, 1]")
+    return values[0], values[1], values[2], values[3]
+
+
+def _rgb(color: Any) -> tuple[float, float, float]:
+    return float(color[0]), float(color[1]), float(color[2])
+
+
+def _visual_model(robot: SeaRobot) -> pin.GeometryModel:
+    if robot.visual_model is not None:
+        return robot.visual_model
+    if robot.urdf_path is None:
+        raise RobotModelError(
+            f"robot '{robot.name}' has no visual geometry and no URDF to build it from; "
+            "construct SeaRobot(..., visual_model=...) or load it with load_robot()"
+        )
+    try:
+        return pin.buildGeomFromUrdf(robot.model, robot.urdf_path, pin.VISUAL,
+                                     package_dirs=list(robot.package_dirs))
+    except (ValueError, RuntimeError) as exc:
+        raise RobotFileError(
+            f"visual geometry of '{robot.urdf_path}' could not be built: {exc}") from exc
+
+
+class SeaViewer:
+    """The links at q (solid), the motors at theta (translucent ghost) and the desired q_d.
+
+    Args:
+        robot: The robot to draw.
+        viewer: A connected ``meshcat.Visualizer``; ``None`` starts a server on 127.0.0.1
+            (closed by :meth:`close`).
+        ghost_color: RGBA of the motor ghost.
+        link_color: RGBA of the link robot; ``None`` keeps the URDF/mesh materials.
+        show_desired: ``True``/``"trace"`` draws the desired end-effector path, ``"robot"``
+            also a faint third robot at q_d, ``False`` neither.
+        deflection_colors: Colour each link from its own colour (no deflection) to
+            :data:`DEFLECTION_COLOR` (|theta_i - q_i| at ``deflection_limit_i``).
+        desired_color: RGBA of the desired path and robot.
+        background: RGB of the page background.
+        flat_meshes: Draw the link robot's mesh files as plain triangle meshes (Pinocchio's
+            loaded geometry, one material) instead of the files themselves: smaller pages
+            (UR5: 1.7 MB of triangles instead of 6.7 MB of .dae) but no per-file materials.
+            The ghost and desired robots, and recoloured links, are always drawn that way.
+
+    Attributes:
+        planar: Whether all joint axes are along z (then the camera looks down the z axis).
+        ee_frame: Name of the frame whose path is drawn (``"tool"`` if the model has one,
+            else the last frame).
+    """
+
+    def __init__(
+        self,
+        robot: SeaRobot,
+        viewer: meshcat.Visualizer | None = None,
+        *,
+        ghost_color: Sequence[float] = GHOST_COLOR,
+        link_color: Sequence[float] | None = None,
+        show_desired: bool | str = True,
+        deflection_colors: bool = False,
+        desired_color: Sequence[float] = DESIRED_COLOR,
+        background: Sequence[float] = (1.0, 1.0, 1.0),
+        flat_meshes: bool = False,
+    ) -> None:
+        if show_desired not in (True, False, "trace", "robot"):
+            raise ParameterError(
+                f"show_desired={show_desired!r}: expected True, False, 'trace' or 'robot'")
+        self.robot = robot
+        self.ghost_color = _rgba(ghost_color, "ghost_color")
+        self.link_color = None if link_color is None else _rgba(link_color, "link_color")
+        self.desired_color = _rgba(desired_color, "desired_color")
+        self.show_desired = "trace" if show_desired is True else show_desired
+        self.deflection_colors = bool(deflection_colors)
+        self.background = _rgb(_rgba(background, "background"))
+        self.visual_model = _visual_model(robot)
+        self._owns_viewer = viewer is None
+        self.viewer = start_server() if viewer is None else viewer
+        try:
+            self._build(flat_meshes)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, flat_meshes: bool) -> None:
+        robot = self.robot
+        self.ee_frame = ("tool" if robot.model.existFrame("tool")
+                         else robot.model.frames[robot.model.nframes - 1].name)
+        self._ee_id = robot.model.getFrameId(self.ee_frame)
+        self._data = robot.model.createData()
+        self.planar = self._joint_axes_along_z()
+        self.flat_meshes = bool(flat_meshes) or self.deflection_colors
+        self.links = self._add_robot("link", self.link_color)
+        self.motors = self._add_robot("motor", self.ghost_color)
+        self.desired = (self._add_robot("desired", self.desired_color)
+                        if self.show_desired == "robot" else None)
+        self._base_colors = self._link_base_colors()
+        self.viewer["/Background"].set_property("top_color", list(self.background))
+        self.viewer["/Background"].set_property("bottom_color", list(self.background))
+        self.viewer["/Grid"].set_property("visible", False)
+        self.viewer["/Axes"].set_property("visible", False)
+        if self.planar:
+            # lift the ghosts a little above the links so that coplanar faces do not z-fight
+            lift = 0.02 * max(self._reach(), 1e-3)
+            self.viewer[f"{ROOT}/motor"].set_transform(_translation([0.0, 0.0, lift]))
+            if self.desired is not None:
+                self.viewer[f"{ROOT}/desired"].set_transform(_translation([0.0, 0.0, -lift]))
+        q0 = robot.q_star
+        self.frame_camera(q0[None])
+        self.display(q0, q0)
+
+    # ---------------------------------------------------------------- lifecycle
+    def close(self) -> None:
+        """End the server this viewer started (a viewer passed in is left running)."""
+        if self._owns_viewer:
+            stop_server(self.viewer)
+
+    def __enter__(self) -> SeaViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def url(self) -> str:
+        """Address of the live viewer page."""
+        return str(self.viewer.url())
+
+    @property
+    def root_nodes(self) -> dict[str, str]:
+        """Meshcat paths of the robots drawn: ``{"link": "/meshcat/sea_pin/link", ...}``."""
+        out = {"link": f"/meshcat/{ROOT}/link", "motor": f"/meshcat/{ROOT}/motor"}
+        if self.desired is not None:
+            out["desired"] = f"/meshcat/{ROOT}/desired"
+        return out
+
+    # ---------------------------------------------------------------- building
+    def _add_robot(self, name: str, color: tuple[float, ...] | None) -> MeshcatVisualizer:
+        # A recoloured robot needs one material per mesh: .dae files load as multi-material
+        # meshes that neither a colour override nor the "color" property can reach.
+        viz = _Visualizer(self.robot.model, None, self.visual_model,
+                          flat_meshes=color is not None or self.flat_meshes)
+        viz.initViewer(viewer=self.viewer)
+        viz.loadViewerModel(rootNodeName=f"{ROOT}/{name}",
+                            visual_color=None if color is None else list(color))
+        return viz
+
+    def _link_base_colors(self) -> list[tuple[float, float, float]]:
+        if self.link_color is not None:
+            return [_rgb(self.link_color)] * len(self.visual_model.geometryObjects)
+        return [_rgb(g.meshColor) for g in self.visual_model.geometryObjects]
+
+    def _joint_axes_along_z(self) -> bool:
+        model, data = self.robot.model, self._data
+        pin.forwardKinematics(model, data, self.robot.q_star)
+        for jid in range(1, model.njoints):
+            axis_local = _revolute_axis(model, jid)
+            axis = data.oMi[jid].rotation @ axis_local
+            if abs(abs(axis[2]) - 1.0) > 1e-9:
+                return False
+        return True
+
+    def _reach(self) -> float:
+        pts = self._frame_positions(self.robot.q_star[None])
+        return float(np.max(np.linalg.norm(pts - pts[0], axis=1)))
+
+    def _frame_positions(self, qs: FloatArray) -> FloatArray:
+        """Positions [m] of every frame of the model at each configuration, (len(qs)*nframes, 3)."""
+        model, data = self.robot.model, self._data
+        out: list[FloatArray] = []
+        for q in qs:
+            pin.framesForwardKinematics(model, data, q)
+            out.extend(f.translation.copy() for f in data.oMf)
+        return np.array(out)
+
+    def ee_positions(self, qs: FloatArray) -> FloatArray:
+        """World positions [m] of :attr:`ee_frame` at each configuration, shape (len(qs), 3)."""
+        model, data = self.robot.model, self._data
+        out = np.empty((len(qs), 3))
+        for k, q in enumerate(qs):
+            pin.forwardKinematics(model, data, q)
+            out[k] = pin.updateFramePlacement(model, data, self._ee_id).translation
+        return out
+
+    def frame_camera(self, *configurations: FloatArray) -> None:
+        """Aim the camera so the frames swept by the configurations fill the view.
+
+        Planar robots (joint axes along z, as the paper's) are seen from the top; others
+        from the front right, above.
+        """
+        qs = np.concatenate([np.atleast_2d(c) for c in configurations])
+        step = max(1, len(qs) // 200)
+        pts = self._frame_positions(qs[::step])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        half = max(0.5 * float(np.max(hi[:2] - lo[:2])), 0.25 * self._reach(), 1e-3)
+        tan = np.tan(np.radians(_VERTICAL_FOV_DEG / 2))
+        if self.planar:
+            height = _FILL * half / tan
+            offset = np.array([0.0, -1e-3 * height, height])  # not exactly above: keeps +y up
+        else:
+            radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
+            direction = np.array([1.0, -1.0, 0.7]) / np.linalg.norm([1.0, -1.0, 0.7])
+            offset = radius / tan * direction  # the bounding sphere over-estimates: no margin
+        # meshcat 0.3.2's orbit controls look at the world origin and cannot be retargeted:
+        # move the drawing so that its centre is there instead.
+        self.viewer[ROOT].set_transform(_translation(-centre))
+        self.viewer["/Cameras/default"].set_transform(np.eye(4))
+        # the camera lives in three.js's y-up world: meshcat (x, y, z) is (x, z, -y) there
+        local = [float(offset[0]), float(offset[2]), float(-offset[1])]
+        self.viewer["/Cameras/default/rotated/<object>"].set_property("position", local)
+
+    # ---------------------------------------------------------------- drawing
+    def _check(self, x: Any, name: str) -> FloatArray:
+        arr = np.asarray(x, dtype=float)
+        if arr.shape != (self.robot.n,):
+            raise DimensionError(f"{name} has shape {arr.shape}, expected ({self.robot.n},)")
+        return arr
+
+    def link_colors(self, q: FloatArray, theta: FloatArray) -> list[tuple[float, float, float]]:
+        """RGB of each visual geometry, coloured by the spring deflection of its joint.
+
+        The geometry's base colour is blended towards :data:`DEFLECTION_COLOR` by
+        |theta_i - q_i| / deflection_limit_i of the joint i that carries it (clipped to 1);
+        geometry fixed to the world keeps its base colour.
+        """
+        limit = self.robot.params.deflection_limit
+        ratio = np.clip(np.abs(np.asarray(theta) - np.asarray(q)) / limit, 0.0, 1.0)
+        out = []
+        red = np.array(DEFLECTION_COLOR)
+        for geom, base in zip(self.visual_model.geometryObjects, self._base_colors, strict=True):
+            jid = geom.parentJoint
+            s = float(ratio[self.robot.model.joints[jid].idx_v]) if jid > 0 else 0.0
+            out.append(_rgb((1 - s) * np.array(base) + s * red))
+        return out
+
+    def draw_desired_path(self, q_d: FloatArray) -> None:
+        """Draw the end-effector path of the desired trajectory q_d (T, n) as a line."""
+        if self.show_desired is False or len(q_d) < 2:
+            return
+        step = max(1, len(q_d) // 2000)
+        pts = self.ee_positions(np.asarray(q_d)[::step]).T.astype(np.float32)
+        r, g, b, _ = self.desired_color
+        color = int(r * 255) << 16 | int(g * 255) << 8 | int(b * 255)
+        self.viewer[f"{ROOT}/desired_path"].set_object(
+            mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=color, linewidth=2)))
+
+    def display(self, q: Any, theta: Any, q_d: Any = None) -> None:
+        """Show the links at q [rad], the motor ghost at theta [rad], the desired robot at q_d."""
+        q, theta = self._check(q, "q"), self._check(theta, "theta")
+        self.links.display(q)
+        self.motors.display(theta)
+        if self.desired is not None and q_d is not None:
+            self.desired.display(self._check(q_d, "q_d"))
+        if self.deflection_colors:
+            for geom, rgb in zip(self.visual_model.geometryObjects, self.link_colors(q, theta),
+                                 strict=True):
+                self.viewer[self.links.getViewerNodeName(geom, pin.GeometryType.VISUAL)
+                            ].set_property("color", [*rgb, 1.0])
+
+    # ---------------------------------------------------------------- runs
+    @staticmethod
+    def _samples(result: ExperimentResult, fps: float,
+                 speed: float) -> tuple[FloatArray, dict[str, FloatArray]]:
+        if not np.isfinite(fps) or fps <= 0:
+            raise ParameterError(f"fps={fps!r} must be a positive number of frames per second")
+        if not np.isfinite(speed) or speed <= 0:
+            raise ParameterError(f"speed={speed!r} must be positive (1.0 = real time)")
+        t = np.asarray(result.t, float)
+        if len(t) < 2:
+            raise ConfigurationError(
+                f"the run has {len(t)} samples; at least 2 are needed to animate")
+        frames = int(round((t[-1] - t[0]) * fps / speed))
+        times = np.minimum(t[0] + np.arange(frames + 1) * speed / fps, t[-1])
+        series = {"q": result.q, "theta": result.theta}
+        if result.desired is not None:
+            series["q_d"] = result.desired.q_d
+
+        def interp(x: FloatArray) -> FloatArray:
+            return np.stack([np.interp(times, t, x[:, i]) for i in range(x.shape[1])], axis=1)
+
+        return times, {k: interp(np.asarray(v, float)) for k, v in series.items()}
+
+    def _prepare(self, result: ExperimentResult) -> None:
+        qs = [result.q, result.theta]
+        if result.desired is not None:
+            qs.append(result.desired.q_d)
+            self.draw_desired_path(result.desired.q_d)
+        self.frame_camera(*qs)
+
+    def play(self, result: ExperimentResult, speed: float = 1.0, fps: float = 30.0) -> None:
+        """Play a run in the live viewer in real time (scaled by ``speed``)."""
+        times, s = self._samples(result, fps, speed)
+        self._prepare(result)
+        start = time.monotonic()
+        for k in range(len(times)):
+            self.display(s["q"][k], s["theta"][k], s["q_d"][k] if "q_d" in s else None)
+            lag = start + k / fps - time.monotonic()
+            if lag > 0:
+                time.sleep(lag)
+
+    def record(self, result: ExperimentResult, fps: float = 30.0,
+               speed: float = 1.0) -> meshcat.animation.Animation:
+        """Record a run as a meshcat animation (one key frame per 1/fps of page time).
+
+        Frame k shows the run at t_0 + k speed/fps; the page plays it in (t_end - t_0)/speed
+        seconds, with a time slider under "Animations" in the controls.
+        """
+        times, s = self._samples(result, fps, speed)
+        self._prepare(result)
+        anim = meshcat.animation.Animation(default_framerate=fps)
+        robots = [(self.links, "q"), (self.motors, "theta")]
+        if self.desired is not None and "q_d" in s:
+            robots.append((self.desired, "q_d"))
+        for k in range(len(times)):
+            frame = anim.at_frame(self.viewer, k)
+            for viz, key in robots:
+                self._record_placements(viz, s[key][k], frame)
+            if self.deflection_colors:
+                for geom, rgb in zip(self.visual_model.geometryObjects,
+                                     self.link_colors(s["q"][k], s["theta"][k]), strict=True):
+                    if geom.parentJoint > 0 and not geom.meshPath.lower().endswith(".dae"):
+                        node = self.links.getViewerNodeName(geom, pin.GeometryType.VISUAL)
+                        frame[node]["<object>"].set_property("material.color", "color", list(rgb))
+        return anim
+
+    def _record_placements(self, viz: MeshcatVisualizer, q: FloatArray, frame: Any) -> None:
+        model = self.robot.model
+        pin.forwardKinematics(model, viz.data, q)
+        pin.updateGeometryPlacements(model, viz.data, viz.visual_model, viz.visual_data)
+        for gid, geom in enumerate(viz.visual_model.geometryObjects):
+            if geom.parentJoint == 0:
+                continue  # fixed to the world: placed once by display()
+            T = applyScalingOnHomegeneousTransform(viz.visual_data.oMg[gid].homogeneous,
+                                                   geom.meshScale)
+            frame[viz.getViewerNodeName(geom, pin.GeometryType.VISUAL)].set_transform(T)
+
+    def export_html(self, result: ExperimentResult, path: str | Path, fps: float = 30.0,
+                    speed: float = 1.0) -> Path:
+        """Write one standalone page that plays the run in any browser, no server needed.
+
+        The page is meshcat's ``static_html`` after ``set_animation``, with its scene replayed
+        in order (objects, properties, transforms, then the animation) and a hidden element
+        ``#sea-pin-info`` recording what the page did: ``data-animation-duration`` (the
+        duration [s] three.js parsed), ``data-animation-clips`` and ``data-errors`` (commands
+        the viewer rejected, a JSON list).
+
+        Returns:
+            The path written.
+        """
+        anim = self.record(result, fps=fps, speed=speed)
+        self.display(result.q[0], result.theta[0],
+                     None if result.desired is None else result.desired.q_d[0])
+        self.viewer.set_animation(anim, play=True, repetitions=1)
+        page = _standalone(self.viewer.static_html())
+        out = Path(path)
+        if out.parent and not out.parent.is_dir():
+            raise RobotFileError(
+                f"folder '{out.parent}' of the page does not exist; create it first")
+        out.write_text(page, encoding="utf-8")
+        return out
+
+
+class _Visualizer(MeshcatVisualizer):
+    """Pinocchio's MeshcatVisualizer, optionally drawing mesh files as plain triangle meshes."""
+
+    def __init__(self, *args: Any, flat_meshes: bool, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.flat_meshes = flat_meshes
+
+    def loadMeshFromFile(self, geometry_object: pin.GeometryObject) -> Any:
+        """The mesh as loaded by Pinocchio (a single-material triangle mesh) when flat."""
+        geometry = geometry_object.geometry
+        # the loaded vertices already carry meshScale, which display() applies once more
+        unscaled = np.allclose(geometry_object.meshScale, 1.0)
+        if self.flat_meshes and unscaled and hasattr(geometry, "num_tris"):
+            return loadMesh(geometry)
+        return super().loadMeshFromFile(geometry_object)
+
+
+def _revolute_axis(model: pin.Model, jid: int) -> FloatArray:
+    name = model.joints[jid].shortname()
+    if name == "JointModelRX":
+        return np.array([1.0, 0.0, 0.0])
+    if name == "JointModelRY":
+        return np.array([0.0, 1.0, 0.0])
+    if name == "JointModelRZ":
+        return np.array([0.0, 0.0, 1.0])
+    return np.array(model.joints[jid].extract().axis, float)
+
+
+def _translation(p: Sequence[float]) -> FloatArray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+# ---------------------------------------------------------------------- entry points
+def export_result_html(result: ExperimentResult, robot: SeaRobot, path: str | Path,
+                       fps: float = 30.0, **viewer_options: Any) -> Path:
+    """Export a run to one standalone HTML page (starts and stops a loopback server).
+
+    Args:
+        result: The run.
+        robot: The robot it ran on.
+        path: Page to write.
+        fps: Frames per second of the animation.
+        **viewer_options: Passed to :class:`SeaViewer`.
+
+    Returns:
+        The path written.
+    """
+    with SeaViewer(robot, **viewer_options) as viewer:
+        return viewer.export_html(result, path, fps=fps)
+
+
+def _load(target: ExperimentResult | str | Path,
+          robot: SeaRobot | str | None) -> tuple[ExperimentResult, SeaRobot]:
+    if isinstance(target, ExperimentResult):
+        result = target
+        experiment = result.summary.get("parameters", {}).get("experiment")
+    else:
+        path = Path(target)
+        if path.is_dir():
+            if not (path / "trajectory.npz").is_file() or not (path / "summary.json").is_file():
+                raise RobotFileError(
+                    f"'{path}' is not a result folder: it needs trajectory.npz and summary.json "
+                    "(written by 'sea-pin simulate' / ExperimentResult.save)")
+            result = ExperimentResult.load(path)
+            experiment = result.summary.get("parameters", {}).get("experiment")
+        elif path.suffix == ".toml":
+            exp = Experiment.from_toml(path)
+            robot_obj = exp.load_robot() if robot is None else (
+                robot if isinstance(robot, SeaRobot) else load_robot(robot))
+            return run_experiment(exp, robot=robot_obj), robot_obj
+        else:
+            raise RobotFileError(
+                f"'{path}' is neither an experiment file (.toml) nor a result folder; "
+                "check the path")
+    if isinstance(robot, SeaRobot):
+        return result, robot
+    if robot is not None:
+        return result, load_robot(robot)
+    if experiment is None:
+        raise ConfigurationError(
+            "the result does not record its experiment (summary['parameters']['experiment']); "
+            "pass the robot explicitly (--robot NAME)")
+    return result, Experiment.from_mapping(experiment).load_robot()
+
+
+def view_result(target: ExperimentResult | str | Path, html_path: str | Path,
+                robot: SeaRobot | str | None = None, fps: float = 30.0) -> Path:
+    """Export a run, a result folder or an experiment file (run first) to a standalone page.
+
+    The robot is ``robot`` if given, else rebuilt from the result's recorded experiment.
+    """
+    result, robot_obj = _load(target, robot)
+    return export_result_html(result, robot_obj, html_path, fps=fps)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``sea-pin view``."""
+    parser.add_argument("target", metavar="EXPERIMENT.toml | RESULT_DIR",
+                        help="experiment file (run first) or a result folder (trajectory.npz, "
+                             "summary.json)")
+    parser.add_argument("--html", metavar="OUT.html",
+                        help="write one standalone page (plays offline); without it the run is "
+                             "played in a live viewer on 127.0.0.1")
+    parser.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
+    parser.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+    parser.add_argument("--robot", help="draw on this robot instead of the recorded one")
+    parser.add_argument("--no-wait", action="store_true",
+                        help="live view: start playing without waiting for a browser")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sea-pin view``; returns the exit code."""
+    result, robot = _load(args.target, args.robot)
+    if args.html:
+        with SeaViewer(robot) as viewer:
+            out = viewer.export_html(result, args.html, fps=args.fps, speed=args.speed)
+        print(f"wrote {out} ({out.stat().st_size} bytes); open it in any browser")
+        return 0
+    with SeaViewer(robot) as viewer:
+        print(f"meshcat viewer: {viewer.url}")
+        if not args.no_wait:
+            print("waiting for a browser to connect ...")
+            viewer.viewer.wait()
+        viewer.play(result, speed=args.speed, fps=args.fps)
+    return 0
