@@ -28,24 +28,38 @@ def test_paper_sim_excite_sustain_stop(sim_run):
     assert np.abs(sim_run.q[-1]).max() < 0.01 * np.abs(sim_run.q).max()
 
 
-def test_link_tracking_error_below_derived_bound(sim_run):
-    # The loop is sampled at h = 1 ms with a zero-order hold. The held feed-forward
-    # (B ddtheta_d + tau_v, interval average) differs from the continuous one by at most
-    # (h/2) max|d ff/dt|; the PD loop meets that torque with K_P, so motor and link errors
-    # are bounded by  (h/2) max_t |d ff_i/dt| / K_P,i  (the smallest joint's value).
-    d = sim_run.desired
+@pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
+def test_link_tracking_error_below_derived_bound(name):
+    # The PD part is sampled at h = 1 ms and held; the plant starts on the desired trajectory,
+    # so the loop only reacts to the feed-forward's error. The default continuous feed-forward
+    # is the quadratic through three samples: its torque error is at most
+    # h^3 max|d^3 ff/dt^3| / (9 sqrt 3) (Lagrange remainder, max |u (u^2 - 1)| / 6 on [0, 1]).
+    # The PD loop meets it with K_P, so motor and link errors stay below that over K_P.
+    run = run_experiment(Experiment(robot=name, duration=4.0))
+    d = run.desired
+    p = Experiment(robot=name).load_robot().params
+    ff = p.motor_inertia * d.ddtheta_d + d.tau_d
+    bound = float(np.min(np.abs(np.diff(ff, n=3, axis=0)).max(axis=0) / (9 * np.sqrt(3)) / p.kp))
+    assert 1e-7 < bound < 1e-4
+    assert run.summary["max_link_tracking_error"] < bound
+    assert run.summary["max_motor_tracking_error"] < bound
+    # and the two links, whose desired motions coincide (e = (1, 1)), coincide to 1e-6 rad
+    assert np.max(np.abs(run.q[:, 0] - run.q[:, 1])) < 1e-6
+
+
+def test_held_feedforward_bounds():
+    # A zero-order hold of the feed-forward is off by at most (h/2) max|d ff_i/dt| on joint i;
+    # the coupled links spread it over both joints, so the largest joint's value bounds it.
+    run = run_experiment(Experiment(robot="paper-sim", duration=4.0, feedforward="sample"))
+    d = run.desired
     p = Experiment().load_robot().params
     ff = p.motor_inertia * d.ddtheta_d + d.tau_d
-    h = p.dt
-    bound = float(np.min(h / 2 * np.abs(np.diff(ff, axis=0)).max(axis=0) / h / p.kp))
-    assert 1e-4 < bound < 1e-2
-    assert sim_run.summary["max_link_tracking_error"] < bound
-    assert sim_run.summary["max_motor_tracking_error"] < bound
-
-
-def test_averaged_feedforward_beats_sample_hold(sim_run):
-    plain = run_experiment(Experiment(robot="paper-sim", feedforward="sample", duration=4.0))
-    assert sim_run.summary["max_link_tracking_error"] < 0.2 * plain.summary["max_link_tracking_error"]
+    bound = float(np.max(np.abs(np.diff(ff, axis=0)).max(axis=0) / 2 / p.kp))
+    assert run.summary["max_motor_tracking_error"] < bound
+    average = run_experiment(Experiment(robot="paper-sim", duration=4.0, feedforward="average"))
+    cont = run_experiment(Experiment(robot="paper-sim", duration=4.0))
+    errs = [r.summary["max_link_tracking_error"] for r in (run, average, cont)]
+    assert errs[0] > 5 * errs[1] > 5 * 5 * errs[2], errs
 
 
 def test_halving_the_step_changes_little(sim_run):
@@ -149,5 +163,7 @@ def test_bad_experiment_values():
         Experiment(duration=-1.0)
     with pytest.raises(ConfigurationError, match="not supported"):
         Experiment(sea={"mass": 3})
+    with pytest.raises(ConfigurationError, match="feedforward"):
+        Experiment(feedforward="magic")
     with pytest.raises(ConfigurationError, match="unknown keys"):
         Experiment.from_mapping({"robot": "paper-sim", "durations": 3})

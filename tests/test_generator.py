@@ -50,8 +50,29 @@ def test_amplitude_trigger_switches_within_one_step():
     assert name == "excite" and d.phase_spans[1][0] == "sustain"
     k = int(round(t_switch / robot.params.dt))
     assert d.phase_index[k] == 1 and d.phase_index[k - 1] == 0
-    assert d.amplitude[k] >= target > d.amplitude[k - 1]
-    assert d.amplitude[k] - target <= d.amplitude[k] - d.amplitude[k - 1]
+    a = d.trigger_amplitude
+    assert a[k] >= target > a[k - 1]
+    assert a[k] - target <= a[k] - a[k - 1]
+
+
+@pytest.mark.parametrize(
+    ("name", "target"), [("paper-sim", 0.5), ("paper-sim", 1.1), ("paper-hw", 0.15), ("paper-hw", 0.3)]
+)
+def test_sustain_phase_runs_at_the_target_amplitude(name, target):
+    # the trigger predicts the amplitude after the quarter-period ramp to xi = 0 (the
+    # generator is linear with equal xi), so the sustain amplitude is the target up to the
+    # growth of one step, exp(-xi sqrt(lambda0) dt) - 1 < 2.1 % (paper-hw), 0.5 % (paper-sim)
+    robot = load_robot(name)
+    sh = shape_robot(robot)
+    sched = DampingSchedule.excite_sustain_stop(amplitude=target)
+    d = TrajectoryGenerator(robot, sh, sched, Seed(1e-3, (1.0, 1.0))).run(4.0, robot.params.dt)
+    start = d.phase_spans[1][1] + d.ramp
+    sustain = (d.t > start + 1e-9) & (d.phase_index == 1)
+    assert sustain.sum() > 100
+    reached = d.amplitude[sustain]
+    assert np.ptp(reached) < 1e-8 * target  # a_i is invariant at xi = 0
+    step_growth = np.exp(0.42 / np.sqrt(2) * sh.omega0 * robot.params.dt) - 1
+    assert 0.0 <= reached[0] / target - 1 <= 1.5 * step_growth
 
 
 def test_schedule_ramp_is_c2_and_reaches_target():

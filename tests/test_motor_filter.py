@@ -66,10 +66,12 @@ def test_motor_acceleration_matches_finite_difference(damping):
         if damping is not None and 0.0 in damping:
             # With D_i = 0, d^3 theta_d/dt^3 contains the third derivative of xi, which jumps
             # where a C2 ramp starts or ends; a central difference centred on exactly that
-            # sample is off by jump * dt / 4 (first order). Those two samples are left out.
+            # sample is off by up to jump * dt / 4 (first order). The samples whose stencil
+            # [t - dt, t + dt] straddles a ramp start or end are left out.
+            t_mid = d.t[1:-1]
             for start in (s[1] for s in d.phase_spans[1:]):
                 for kink in (start, start + d.ramp):
-                    err[int(round(kink / dt)) - 1] = 0.0
+                    err[np.abs(t_mid - kink) < dt * (1 + 1e-9)] = 0.0
         errors.append(err.max())
         fd_v = _central(d.theta_d, dt)
         assert np.abs(fd_v - d.dtheta_d[1:-1]).max() / np.abs(d.dtheta_d).max() < 1e-4

@@ -34,7 +34,7 @@ from .motor_filter import MotorFilter
 from .parameters import SeaParameters
 from .plant import FlexibleJointPlant
 from .robots import bundled_robot_names, load_robot
-from .schedule import DampingSchedule, Phase, desired_amplitude
+from .schedule import DampingSchedule, Phase, desired_amplitude, envelope_amplitude
 from .shaping import (
     Shaping,
     desired_stiffness,
@@ -72,6 +72,7 @@ __all__ = [
     "desired_amplitude",
     "desired_stiffness",
     "eigenvalue_variation",
+    "envelope_amplitude",
     "first_eigenvalue",
     "intrinsic_modes",
     "load_robot",

@@ -97,8 +97,8 @@ class Experiment:
         passive: Run the plant alone with tau_m = 0.
         initial_q: Passive runs: initial link positions (default q*).
         initial_theta: Passive runs: initial motor positions (default 0, or theta* with gravity).
-        feedforward: How the feed-forward is held: "average" or "sample" (see
-            :func:`held_feedforward`).
+        feedforward: How the controller applies its feed-forward: "continuous", "average" or
+            "sample" (see :func:`feedforward_stages`).
     """
 
     robot: str = "paper-sim"
@@ -112,7 +112,7 @@ class Experiment:
     passive: bool = False
     initial_q: tuple[float, ...] | None = None
     initial_theta: tuple[float, ...] | None = None
-    feedforward: str = "average"
+    feedforward: str = "continuous"
 
     def __post_init__(self) -> None:
         unknown = set(self.sea) - set(OVERRIDABLE)
@@ -122,6 +122,10 @@ class Experiment:
             )
         if not np.isfinite(self.duration) or self.duration <= 0:
             raise ConfigurationError(f"duration={self.duration!r} must be a positive number of seconds")
+        if self.feedforward not in FEEDFORWARD_MODES:
+            raise ConfigurationError(
+                f"feedforward={self.feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}"
+            )
         if self.substeps is not None and (int(self.substeps) != self.substeps or self.substeps < 1):
             raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
 
@@ -373,34 +377,62 @@ def atomic_write(path: Path, write: Any) -> None:
 
 
 # ---------------------------------------------------------------------- running
-def held_feedforward(robot: SeaRobot, desired: DesiredTrajectory, feedforward: str) -> FloatArray:
-    """Feed-forward B ddtheta_d + tau_v held over each sample period, shape (T, n).
+#: Feed-forward modes of the sampled controller (see :func:`feedforward_stages`).
+FEEDFORWARD_MODES = ("continuous", "average", "sample")
 
-    ``"sample"`` holds the value at the sample instant t_k (a plain ZOH: its half-sample lag
-    excites the lightly damped links). ``"average"`` (default) holds the trapezoidal mean over
-    [t_k, t_k+1], available because the desired trajectory is computed ahead of the plant;
-    it removes the lag to first order and lowers the link tracking error about 5x on paper-hw.
+
+def stage_fractions(substeps: int) -> FloatArray:
+    """Times of the RK4 stages within one sample period, as fractions u = j / (2 substeps)."""
+    return np.arange(2 * substeps + 1) / (2.0 * substeps)
+
+
+def feedforward_stages(
+    robot: SeaRobot, desired: DesiredTrajectory, feedforward: str, substeps: int
+) -> FloatArray:
+    """Feed-forward B ddtheta_d + tau_v (eq. 19-20) at the RK4 stage times, shape (T, 2m+1, n).
+
+    Row k, column j is the feed-forward applied at t_k + u_j dt (:func:`stage_fractions`).
+    The PD part of eq. (19) is always sampled at t_k and held; the feed-forward is
+
+    * ``"continuous"`` (default): a continuous signal, as from an inner current loop fed with
+      the precomputed trajectory, here the quadratic through the samples k-1, k, k+1 (linear
+      on the first interval). Its error is O(dt^3): the simulated links follow q_d to
+      ~1e-6 rad on paper-hw at 1 kHz, so the two links coincide as in the paper's Fig. 6-7.
+    * ``"average"``: held at its trapezoidal mean over [t_k, t_k+1] (a ZOH without the
+      half-sample lag; ~1e-4 rad link error on paper-hw).
+    * ``"sample"``: held at its value at t_k (a plain ZOH; ~4e-4 rad).
     """
+    if feedforward not in FEEDFORWARD_MODES:
+        raise ConfigurationError(f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}")
     ff = robot.params.motor_inertia * desired.ddtheta_d + desired.tau_d
+    T = ff.shape[0]
+    J = 2 * substeps + 1
     if feedforward == "sample":
-        return ff
-    if feedforward != "average":
-        raise ConfigurationError(f"feedforward={feedforward!r}: expected 'average' or 'sample'")
-    held = np.array(ff)
-    held[:-1] = 0.5 * (ff[:-1] + ff[1:])
-    return held
+        return np.repeat(ff[:, None, :], J, axis=1)
+    if feedforward == "average":
+        held = np.array(ff)
+        held[:-1] = 0.5 * (ff[:-1] + ff[1:])
+        return np.repeat(held[:, None, :], J, axis=1)
+    u = stage_fractions(substeps)[None, :, None]
+    out = np.repeat(ff[:, None, :], J, axis=1)
+    if T >= 2:
+        out[0] = (1.0 - u[0]) * ff[0] + u[0] * ff[1]
+    if T >= 3:
+        prev, cur, nxt = ff[:-2, None, :], ff[1:-1, None, :], ff[2:, None, :]
+        out[1:-1] = 0.5 * u * (u - 1.0) * prev + (1.0 - u * u) * cur + 0.5 * u * (u + 1.0) * nxt
+    return out
 
 
 def simulate_closed_loop(
-    robot: SeaRobot, desired: DesiredTrajectory, substeps: int, feedforward: str = "average"
+    robot: SeaRobot, desired: DesiredTrajectory, substeps: int, feedforward: str = "continuous"
 ) -> tuple[FloatArray, FloatArray]:
-    """Reference closed loop: PD + feed-forward sampled at the rate, ZOH, RK4 plant.
+    """Reference closed loop: PD sampled at the rate and held, feed-forward, RK4 plant.
 
     The plant starts in the generator's initial state (q_d, dq_d, theta_d, dtheta_d)(0).
-    See :func:`held_feedforward` for ``feedforward``.
+    See :func:`feedforward_stages` for ``feedforward``.
 
     Returns:
-        ``(x, tau_m)``: states (T, 4n) at the samples and the torque held after each sample.
+        ``(x, tau_m)``: states (T, 4n) at the samples and the motor torque at each sample.
     """
     plant = FlexibleJointPlant(robot)
     n = robot.n
@@ -410,17 +442,17 @@ def simulate_closed_loop(
     taus = np.empty((T, n))
     x = np.concatenate((desired.q_d[0], desired.dq_d[0], desired.theta_d[0], desired.dtheta_d[0]))
     p = robot.params
-    ff = held_feedforward(robot, desired, feedforward)
+    ff = feedforward_stages(robot, desired, feedforward, substeps)
     zero = np.zeros(n)
     for k in range(T):
         xs[k] = x
-        # eq. (19) with the feed-forward B ddtheta_d + tau_v replaced by its held value
-        tau = motor_torque(
-            p, x[2 * n : 3 * n], x[3 * n :], desired.theta_d[k], desired.dtheta_d[k], zero, ff[k]
+        # eq. (19): PD on the state sampled at t_k, plus the feed-forward B ddtheta_d + tau_v
+        pd = motor_torque(
+            p, x[2 * n : 3 * n], x[3 * n :], desired.theta_d[k], desired.dtheta_d[k], zero, zero
         )
-        taus[k] = tau
+        taus[k] = pd + ff[k, 0]
         if k + 1 < T:
-            x = plant.advance(x, tau, dt, substeps, k * dt)
+            x = plant.advance_stages(x, pd + ff[k], dt, substeps, k * dt)
     return xs, taus
 
 

@@ -25,7 +25,7 @@ from ._validation import FloatArray, as_vector
 from .errors import ConfigurationError, ParameterError
 from .model import SeaRobot
 from .motor_filter import MotorFilter
-from .schedule import DampingSchedule, ScheduleState, desired_amplitude
+from .schedule import DampingSchedule, ScheduleState, envelope_amplitude
 from .shaping import Shaping, intrinsic_modes
 
 
@@ -76,7 +76,8 @@ class Seed:
 class DesiredTrajectory:
     """Desired link and motor signals on the controller's sample grid (T samples).
 
-    Arrays have shape (T, n) unless noted; ``t`` and ``amplitude`` are (T,).
+    Arrays have shape (T, n) unless noted; ``t``, ``amplitude`` (the envelope max_i a_i) and
+    ``trigger_amplitude`` (what the amplitude trigger compared, NaN at t = 0) are (T,).
     """
 
     t: FloatArray
@@ -93,6 +94,7 @@ class DesiredTrajectory:
     dxi: FloatArray
     amplitude: FloatArray
     phase_index: np.ndarray
+    trigger_amplitude: FloatArray | None = None
     phase_spans: list[tuple[str, float, float]] = field(default_factory=list)
     lambda0: float = float("nan")
     ramp: float = 0.0
@@ -255,6 +257,12 @@ class TrajectoryGenerator:
         f = [dtau_at(sign * k) for k in range(5)]
         return sign * (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) / (12.0 * h)
 
+    def amplitude(self, q: FloatArray, dq: FloatArray, xi: FloatArray) -> float:
+        """Desired oscillation amplitude max_i a_i [rad] (the envelope at the current xi for
+        equal xi, SPEC §3's a_i for per-mode xi); see :func:`envelope_amplitude`."""
+        xi_env = 0.0 if self.per_mode else float(xi[0])
+        return float(np.max(envelope_amplitude(q, dq, self.q_star, self.lambda0, xi_env)))
+
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         """(q_d(0), dq_d(0)) = (q*, epsilon e)."""
         return self.q_star.copy(), self.seed.velocity(self.shaping)
@@ -294,6 +302,7 @@ class TrajectoryGenerator:
             )
         }
         amp = np.empty(T)
+        trig = np.full(T, np.nan)
         phase = np.empty(T, dtype=np.int64)
         q, dq = self.initial_state()
         xi0 = sched.xi(0.0)[0]
@@ -311,7 +320,7 @@ class TrajectoryGenerator:
             row = (q, dq, ddq, dddq, tau, dtau, th, dth, ddth, xi, dxi)
             for key, value in zip(out, row, strict=True):
                 out[key][k] = value
-            amp[k] = float(np.max(desired_amplitude(q, dq, self.q_star, self.lambda0)))
+            amp[k] = self.amplitude(q, dq, xi)
             phase[k] = sched.index
             if k == T - 1:
                 break
@@ -322,10 +331,13 @@ class TrajectoryGenerator:
                     f"the trajectory generator diverged at t={t + dt:.4g} s (q_d={q.tolist()}); "
                     "reduce |xi| or the amplitude target"
                 )
-            sched.advance((k + 1) * dt, float(np.max(desired_amplitude(q, dq, self.q_star, self.lambda0))))
+            sched.xi_now = sched.xi((k + 1) * dt)[0]
+            trig[k + 1] = sched.trigger_amplitude(q - self.q_star, dq, self.per_mode)
+            sched.advance((k + 1) * dt, float(trig[k + 1]))
         return DesiredTrajectory(
             t=np.arange(T) * dt,
             amplitude=amp,
+            trigger_amplitude=trig,
             phase_index=phase,
             phase_spans=sched.phase_spans(steps * dt),
             lambda0=self.lambda0,

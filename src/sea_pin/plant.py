@@ -61,6 +61,25 @@ class FlexibleJointPlant:
         check_state(x, t + dt, self.n)
         return x
 
+    def advance_stages(
+        self, x: FloatArray, tau_stages: FloatArray, dt: float, substeps: int, t: float
+    ) -> FloatArray:
+        """Like :meth:`advance` with a motor torque that varies within the sample period.
+
+        ``tau_stages`` (2 substeps + 1, n) holds tau_m at the RK4 stage times t + j dt / (2
+        substeps); substep s uses rows 2s, 2s+1 (twice) and 2s+2.
+        """
+        h = dt / substeps
+        for s in range(substeps):
+            t0, t1, t2 = tau_stages[2 * s], tau_stages[2 * s + 1], tau_stages[2 * s + 2]
+            k1 = self.derivative(x, t0)
+            k2 = self.derivative(x + 0.5 * h * k1, t1)
+            k3 = self.derivative(x + 0.5 * h * k2, t1)
+            k4 = self.derivative(x + h * k3, t2)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        check_state(x, t + dt, self.n)
+        return x
+
     def simulate_passive(
         self,
         x0: FloatArray,

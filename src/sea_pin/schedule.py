@@ -252,6 +252,8 @@ class ScheduleState:
     index: int = 0
     switch_times: list[float] = field(default_factory=lambda: [0.0])
     xi_from: FloatArray | None = None
+    xi_now: FloatArray | None = None
+    _phi: dict[int, FloatArray] = field(default_factory=dict)
 
     @property
     def phase(self) -> Phase:
@@ -268,8 +270,63 @@ class ScheduleState:
         diff = target - self.xi_from
         return self.xi_from + s * diff, ds / self.ramp * diff, dds / self.ramp**2 * diff
 
+    def _ramp_transition(self) -> FloatArray:
+        """State-transition matrix of one joint's desired motion over the ramp into the next
+        phase: (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start.
+
+        With equal xi the generator is n copies of e'' = -2 xi(t) w0 e' - lambda0 e (eq. 21), a
+        linear system, so Phi depends only on the two xi values and the ramp (for per-mode xi:
+        the mode with the smallest xi). Integrated once per phase with 400 RK4 steps.
+        """
+        cached = self._phi.get(self.index)
+        if cached is not None:
+            return cached
+        cur, nxt = self.xis[self.index], self.xis[self.index + 1]
+        i = int(np.argmin(cur))
+        xc, xn = float(cur[i]), float(nxt[i])
+        w0 = 2.0 * np.pi / self.period
+        steps = 400
+        h = self.ramp / steps
+
+        def rhs(s: float, Y: FloatArray) -> FloatArray:
+            xi = xc + (xn - xc) * smoothstep5(s / self.ramp)[0]
+            return np.array([[0.0, 1.0], [-w0 * w0, -2.0 * xi * w0]]) @ Y
+
+        Y = np.eye(2)
+        for k in range(steps):
+            s = k * h
+            k1 = rhs(s, Y)
+            k2 = rhs(s + 0.5 * h, Y + 0.5 * h * k1)
+            k3 = rhs(s + 0.5 * h, Y + 0.5 * h * k2)
+            k4 = rhs(s + h, Y + h * k3)
+            Y = Y + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        self._phi[self.index] = Y
+        return Y
+
+    def trigger_amplitude(self, e: FloatArray, de: FloatArray, per_mode: bool = False) -> float:
+        """The amplitude an amplitude trigger compares with its target [rad].
+
+        For an amplitude-triggered phase followed by a ramp, the amplitude the oscillation will
+        have once the ramp into the next phase is over (:meth:`_ramp_transition`), so that the
+        sustain phase runs at the target; otherwise the current envelope. ``e = q_d - q*``.
+        """
+        p = self.phase
+        w0 = 2.0 * np.pi / self.period
+        lam0 = w0 * w0
+        zero = np.zeros_like(e)
+        last = self.index + 1 >= len(self.xis)
+        if per_mode or p.until_amplitude is None or last or self.ramp == 0.0:
+            xi = 0.0 if per_mode else float(self.xi_now[0]) if self.xi_now is not None else 0.0
+            return float(np.max(envelope_amplitude(e, de, zero, lam0, xi)))
+        Phi = self._ramp_transition()
+        e2 = Phi[0, 0] * e + Phi[0, 1] * de
+        de2 = Phi[1, 0] * e + Phi[1, 1] * de
+        return float(np.max(envelope_amplitude(e2, de2, zero, lam0, float(self.xis[self.index + 1][0]))))
+
     def advance(self, t: float, amplitude: float) -> bool:
         """Check the current phase's end condition at step boundary t; switch if met.
+
+        ``amplitude`` is :meth:`trigger_amplitude` of the desired state at t.
 
         Returns:
             True if a switch happened.
@@ -307,6 +364,29 @@ class ScheduleState:
             (self.schedule.phases[i].name, self.switch_times[i], ends[i])
             for i in range(len(self.switch_times))
         ]
+
+
+def envelope_amplitude(
+    q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float, xi: float = 0.0
+) -> FloatArray:
+    """Per-joint oscillation amplitude of the desired motion at damping ratio xi [rad].
+
+    .. math:: a_i = \\sqrt{e_i^2 + \\big((\\dot e_i + \\xi\\omega_0 e_i)/\\omega_d\\big)^2},
+        \\quad e = q_d - q^*, \\ \\omega_0 = \\sqrt{\\lambda_0}, \\ \\omega_d = \\omega_0\\sqrt{1-\\xi^2}
+
+    For xi = 0 it is SPEC §3's a_i (:func:`desired_amplitude`), the invariant of the undamped
+    oscillator. For constant |xi| < 1 it is the exact envelope A exp(-xi omega0 t) of the damped
+    one (eq. 21): it grows smoothly, where a_i grows in steps with plateaus at the turning
+    points. |xi| >= 1 falls back to a_i.
+    """
+    xi = float(xi)
+    if xi == 0.0 or abs(xi) >= 1.0:
+        return desired_amplitude(q_d, dq_d, q_star, lambda0)
+    e = np.asarray(q_d, float) - np.asarray(q_star, float)
+    w0 = np.sqrt(lambda0)
+    wd = w0 * np.sqrt(1.0 - xi * xi)
+    z = (np.asarray(dq_d, float) + xi * w0 * e) / wd
+    return np.sqrt(e * e + z * z)
 
 
 def desired_amplitude(q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float) -> FloatArray:
