@@ -258,8 +258,11 @@ class TrajectoryGenerator:
         return sign * (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) / (12.0 * h)
 
     def amplitude(self, q: FloatArray, dq: FloatArray, xi: FloatArray) -> float:
-        """Desired oscillation amplitude max_i a_i [rad] (the envelope at the current xi for
-        equal xi, SPEC §3's a_i for per-mode xi); see :func:`envelope_amplitude`."""
+        """Desired oscillation amplitude max_i a_i [rad].
+
+        The envelope at the current xi for equal xi, SPEC §3's a_i for per-mode xi; see
+        :func:`envelope_amplitude`.
+        """
         xi_env = 0.0 if self.per_mode else float(xi[0])
         return float(np.max(envelope_amplitude(q, dq, self.q_star, self.lambda0, xi_env)))
 

@@ -271,8 +271,9 @@ class ScheduleState:
         return self.xi_from + s * diff, ds / self.ramp * diff, dds / self.ramp**2 * diff
 
     def _ramp_transition(self) -> FloatArray:
-        """State-transition matrix of one joint's desired motion over the ramp into the next
-        phase: (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start.
+        """State-transition matrix Phi of one joint's desired motion over the next ramp.
+
+        (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start.
 
         With equal xi the generator is n copies of e'' = -2 xi(t) w0 e' - lambda0 e (eq. 21), a
         linear system, so Phi depends only on the two xi values and the ramp (for per-mode xi:
@@ -369,10 +370,10 @@ class ScheduleState:
 def envelope_amplitude(
     q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float, xi: float = 0.0
 ) -> FloatArray:
-    """Per-joint oscillation amplitude of the desired motion at damping ratio xi [rad].
+    r"""Per-joint oscillation amplitude of the desired motion at damping ratio xi [rad].
 
-    .. math:: a_i = \\sqrt{e_i^2 + \\big((\\dot e_i + \\xi\\omega_0 e_i)/\\omega_d\\big)^2},
-        \\quad e = q_d - q^*, \\ \\omega_0 = \\sqrt{\\lambda_0}, \\ \\omega_d = \\omega_0\\sqrt{1-\\xi^2}
+    .. math:: a_i = \sqrt{e_i^2 + \big((\dot e_i + \xi\omega_0 e_i)/\omega_d\big)^2},
+        \quad e = q_d - q^*, \ \omega_0 = \sqrt{\lambda_0}, \ \omega_d = \omega_0\sqrt{1-\xi^2}
 
     For xi = 0 it is SPEC §3's a_i (:func:`desired_amplitude`), the invariant of the undamped
     oscillator. For constant |xi| < 1 it is the exact envelope A exp(-xi omega0 t) of the damped
