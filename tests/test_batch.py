@@ -1,0 +1,110 @@
+"""The batched engine against the reference single-run path (same numerics)."""
+
+import re
+
+import numpy as np
+import pytest
+
+from sea_pin.batch import batch_supported, run_batch
+from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.experiment import Experiment
+from sea_pin.schedule import DampingSchedule, Phase
+from sea_pin.sweep import run_point_reference
+
+#: Batched vs reference: alpha, beta, final states (relative).
+RTOL = 1e-10
+
+
+def _schedule(max_duration=None):
+    return DampingSchedule((
+        Phase("excite", -0.42 / np.sqrt(2.0), until_amplitude=0.3, max_duration=max_duration),
+        Phase("sustain", 0.0, periods=3.0),
+        Phase("stop", 0.3),
+    ))
+
+
+def _compare(rec, ref, scale=None):
+    """Records agree; final states relative to ``scale`` (default: their own size)."""
+    assert rec["status"] == ref["status"], (rec["reason"], ref["reason"])
+    if ref["status"] in ("ok", "limit"):
+        for key in ("alpha", "beta", "eigenvalue_variation", "lambda0", "max_amplitude",
+                    "motor_energy"):
+            np.testing.assert_allclose(rec[key], ref[key], rtol=RTOL, atol=0, err_msg=key)
+        scale = np.max(np.abs(ref["final_state"])) if scale is None else scale
+        np.testing.assert_allclose(rec["final_state"], ref["final_state"], rtol=RTOL,
+                                   atol=RTOL * scale)
+        assert rec["window"] == pytest.approx(ref["window"], abs=1e-12)
+        assert rec["reason"] == ref["reason"]
+    else:
+        assert rec["reason"].split(":")[0] == ref["reason"].split(":")[0]
+
+
+@pytest.mark.parametrize("dtau", ["exact", "fd"])
+def test_batch_equals_reference_mixed_outcomes(dtau):
+    # (800, 100) exceeds the 0.4 rad spring deflection ("limit"); (100, 100) excites too
+    # slowly for max_duration = 2.2 s ("failed" mid-run, masked out); (300, 300) is still in
+    # its sustain phase when the run ends; the points fall into different substep groups
+    base = Experiment(robot="paper-sim", duration=3.0, schedule=_schedule(max_duration=2.2),
+                      sea={"deflection_limit": 0.4})
+    ks = np.array([[400.0, 400.0], [800.0, 100.0], [100.0, 100.0], [300.0, 300.0],
+                   [600.0, 600.0]])
+    recs = run_batch(base, ks, dtau=dtau, num_threads=1)
+    refs = [run_point_reference(base, k)[0] for k in ks]
+    assert [r["status"] for r in refs] == ["ok", "limit", "failed", "ok", "ok"]
+    assert "waited" in recs[2]["reason"]
+    for rec, ref in zip(recs, refs, strict=True):
+        _compare(rec, ref)
+
+
+def test_batch_divergence_reports_time():
+    base = Experiment(robot="paper-sim", duration=0.2, sea={"motor_inertia": 1e-3, "kd": 10.0},
+                      schedule=_schedule())
+    ks = np.array([[100.0, 100.0], [800.0, 800.0]])
+    recs = run_batch(base, ks, num_threads=2)
+    for rec, k in zip(recs, ks, strict=True):
+        ref = run_point_reference(base, k)[0]
+        assert rec["status"] == ref["status"] == "diverged"
+        # the same step: "DivergenceError: simulation diverged at t=... s"
+        when = re.search(r"diverged at t=([0-9.]+) s", ref["reason"])
+        assert when is not None and 0.0 < float(when.group(1)) < 0.2
+        assert rec["reason"].split(": state")[0] == ref["reason"].split(": state")[0]
+
+
+def test_keep_trajectories_matches_reference():
+    base = Experiment(robot="paper-hw", duration=2.0,
+                      schedule=DampingSchedule.excite_sustain_stop(amplitude=0.1))
+    k = np.array([[7.0, 2.4]])
+    rec = run_batch(base, k, keep_trajectories=True, num_threads=1)[0]
+    ref, res = run_point_reference(base, k[0], keep_trajectory=True)
+    # the stop phase damps the state ~1e7-fold by t = 2 s: compare it on the motion's scale
+    _compare(rec, ref, scale=np.max(np.abs(res.q)))
+    traj = rec["trajectory"]
+    np.testing.assert_allclose(traj["t"], res.t, rtol=0, atol=0)
+    for key in ("q", "theta", "tau_m"):
+        scale = np.max(np.abs(getattr(res, key)))
+        np.testing.assert_allclose(traj[key], getattr(res, key), rtol=0, atol=RTOL * scale)
+
+
+def test_unsupported_experiments_are_named():
+    base = Experiment(robot="paper-sim",
+                      schedule=DampingSchedule.excite_sustain_stop((-0.3, -0.2), amplitude=0.3))
+    robot = base.load_robot()
+    assert "per-mode" in batch_supported(base, robot)
+    with pytest.raises(ConfigurationError, match="engine='reference'"):
+        run_batch(base, [[400.0, 400.0]])
+    damped0 = Experiment(robot="paper-sim", sea={"damping": [8.0, 0.0]})
+    assert "D = 0" in batch_supported(damped0, damped0.load_robot())
+    with pytest.raises(ParameterError, match=r"expected \(m, 2\)"):
+        run_batch(Experiment(), [400.0, 400.0])
+
+
+def test_six_joint_robot_with_gravity():
+    # UR5: six elastic joints, gravity, q* away from zero; general stiffness vectors
+    base = Experiment(robot="ur5", duration=3.5)
+    k0 = base.load_robot().params.stiffness
+    ks = np.array([k0, 1.3 * k0])
+    recs = run_batch(base, ks)
+    for rec, k in zip(recs, ks, strict=True):
+        ref = run_point_reference(base, k)[0]
+        assert ref["status"] == "ok"
+        _compare(rec, ref)

@@ -1,0 +1,257 @@
+"""sea-pin reproduce: the report's table, determinism, and the Fig. 6 / Fig. 7 checks.
+
+One quick reproduction (3 x 3 grid, short amplitude series) is shared by the module; the
+determinism check runs a second one and is marked slow.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fixtures import TABLE1, planar_two_link_mass_matrix
+from sea_pin import reproduce as rp
+from sea_pin.cli import main
+from sea_pin.errors import ParameterError
+
+#: Values in report.md are printed with 4 significant decimals; compare at that precision.
+PRINT_RTOL = 1e-3
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("reproduce_quick")
+    numbers = rp.reproduce(out, grid=3, quick=True)
+    return out, numbers
+
+
+def table(report: str) -> dict[str, tuple[str, str]]:
+    """Rows of the 'Paper vs sea_pin' table: quantity -> (paper, sea_pin)."""
+    rows = {}
+    for line in report.splitlines():
+        if line.startswith("| ") and not line.startswith("| quantity") and line.count(" | ") >= 3:
+            # the quantity may contain '|' (as in max |q1 - q2|): split from the right
+            parts = line.strip("| ").rsplit(" | ", 3)
+            rows[parts[0]] = (parts[1], parts[2])
+    return rows
+
+
+def floats(text: str) -> list[float]:
+    return [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", text)]
+
+
+def row(rows: dict[str, tuple[str, str]], start: str) -> tuple[str, str]:
+    hits = [v for k, v in rows.items() if k.startswith(start)]
+    assert len(hits) == 1, f"expected one table row starting with {start!r}, got {len(hits)}"
+    return hits[0]
+
+
+# --------------------------------------------------------------------- report table
+def test_report_table_rows_hold_paper_and_our_numbers(quick):
+    out, _ = quick
+    data = json.loads((out / "reproduce.json").read_text())
+    rows = table((out / "report.md").read_text())
+    f6, f7, sw = data["fig6"], data["fig7"], data["sweep"]
+
+    paper, ours = row(rows, "alpha at the Fig. 6 operating point")
+    assert floats(paper) == [1.50]
+    assert floats(ours)[0] == pytest.approx(f6["alpha"], rel=PRINT_RTOL)
+    paper, ours = row(rows, "beta at the Fig. 6 operating point")
+    assert floats(paper) == [0.47]
+    assert floats(ours)[0] == pytest.approx(f6["beta"], rel=PRINT_RTOL)
+    paper, ours = row(rows, "eigenvalue variation at the Fig. 6")
+    assert floats(paper) == [58.3]
+    assert floats(ours)[0] == pytest.approx(100 * f6["eigenvalue_variation"], abs=0.051)
+    paper, ours = row(rows, "optimal stiffness, hardware")
+    assert floats(paper) == [7.0, 2.4]
+    assert floats(ours) == pytest.approx(f7["stiffness"])
+    _, ours = row(rows, "optimal stiffness, simulation")
+    assert floats(ours) == pytest.approx([sw["argmax"]["k1"], sw["argmax"]["k2"]])
+    _, ours = row(rows, "alpha at 58.3 %")
+    assert floats(ours)[0] == pytest.approx(f6["amplitude_series"]["alpha_at_paper_variation"],
+                                            rel=PRINT_RTOL)
+    _, ours = row(rows, "eigenvalue variation where alpha crosses 1")
+    assert floats(ours)[0] == pytest.approx(100 * f6["amplitude_series"]["crossing_variation"],
+                                            abs=0.051)
+    _, ours = row(rows, "Spearman")
+    assert floats(ours)[0] == pytest.approx(sw["spearman_alpha_beta"], abs=1e-4)
+    _, ours = row(rows, "max |q1 - q2|, Fig. 6")
+    assert floats(ours) == pytest.approx([f6["max_link_difference"],
+                                          f6["max_link_difference_fine"]], rel=PRINT_RTOL)
+    _, ours = row(rows, "max link tracking error, Fig. 7")
+    assert floats(ours)[0] == pytest.approx(f7["max_link_tracking_error"], rel=PRINT_RTOL)
+    _, ours = row(rows, "motor/link amplitude ratio, Fig. 7")
+    assert floats(ours)[-2:] == pytest.approx(f7["amplitude_ratio"], rel=PRINT_RTOL)
+    _, ours = row(rows, "phase of theta_i relative to q_i")
+    assert floats(ours)[-2:] == pytest.approx(f7["phase_motor_vs_link_deg"], rel=PRINT_RTOL)
+
+
+def test_reproduce_json_is_what_reproduce_returns(quick):
+    out, numbers = quick
+    assert json.loads((out / "reproduce.json").read_text()) == json.loads(json.dumps(numbers))
+    for name in ("fig4_5_sweep.png", "fig6_simulation.png", "fig6_amplitude_series.png",
+                 "fig7_hardware.png", "sweep/sweep.npz"):
+        assert (out / name).stat().st_size > 1000, name
+    saved = json.loads((out / "sweep" / "summary.json").read_text())
+    assert saved["argmax"] == numbers["sweep"]["argmax"]
+
+
+def test_fig7_animation_is_part_of_the_run(quick):
+    out, numbers = quick
+    assert numbers["problems"] == []
+    assert numbers["fig7"]["animation_error"] is None
+    page = out / numbers["fig7"]["animation"]
+    assert page.stat().st_size > 10_000
+    assert "<html" in page.read_text()[:2000].lower()
+
+
+# -------------------------------------------------------------------------- sweep
+def test_sweep_argmax_and_reciprocity(quick):
+    _, numbers = quick
+    sw = numbers["sweep"]
+    alpha = np.array(sw["alpha"])
+    beta = np.array(sw["beta"])
+    assert alpha.shape == (3, 3)
+    i, j = sw["argmax"]["i"], sw["argmax"]["j"]
+    assert alpha[i, j] == np.nanmax(alpha)
+    assert sw["argmax"]["alpha"] > 1.0
+    assert (sw["argmax"]["k1"], sw["argmax"]["k2"]) == (sw["k1"][i], sw["k2"][j])
+    # alpha and beta are reciprocal (paper §4.3): clearly negative rank correlation
+    assert sw["spearman_alpha_beta"] < -0.5
+    assert beta[i, j] == pytest.approx(np.nanmin(beta), abs=0.1)
+    on_edge = i in (0, 2) or j in (0, 2)
+    assert sw["argmax_on_edge"] is on_edge
+    assert ("grid boundary" in sw["edge_note"]) is on_edge
+
+
+# -------------------------------------------------------------------------- Fig. 6
+def test_fig6_links_coincide_and_alpha_above_one(quick):
+    _, numbers = quick
+    f6 = numbers["fig6"]
+    assert f6["stiffness"] == [numbers["sweep"]["argmax"]["k1"], numbers["sweep"]["argmax"]["k2"]]
+    assert f6["max_desired_link_difference"] == 0.0
+    assert f6["max_link_difference_fine"] <= rp.COINCIDENCE_TOL
+    assert f6["links_coincide"] is True
+    # zero-order-hold error ~ dt^2: 20x the rate shrinks it ~400x
+    assert f6["fine_rate_hz"] == 20_000.0
+    assert 100.0 < f6["max_link_difference"] / f6["max_link_difference_fine"] < 1000.0
+    assert f6["alpha"] > 1.0
+    assert f6["alpha_fine"] == pytest.approx(f6["alpha"], rel=1e-3)
+    assert f6["max_velocity_ratio"] > 1.0  # link velocities larger than motor velocities
+
+
+def test_amplitude_series_crosses_one(quick):
+    _, numbers = quick
+    ser = numbers["fig6"]["amplitude_series"]
+    runs = ser["runs"]
+    assert [r["amplitude"] for r in runs] == list(rp.QUICK_AMPLITUDES)
+    alphas = [r["alpha"] for r in runs]
+    variations = [r["eigenvalue_variation"] for r in runs]
+    assert alphas[0] > 1.0 > alphas[-1]
+    assert np.all(np.diff(variations) > 0)
+    # the crossing lies between the variations of the runs that bracket alpha = 1
+    k = next(i for i in range(len(runs) - 1) if alphas[i] >= 1.0 > alphas[i + 1])
+    assert variations[k] < ser["crossing_variation"] < variations[k + 1]
+    assert runs[k]["amplitude"] < ser["crossing_amplitude"] < runs[k + 1]["amplitude"]
+    assert runs[0]["alpha"] == numbers["fig6"]["alpha"]  # the 0.5 rad run is the Fig. 6 run
+
+
+# -------------------------------------------------------------------------- Fig. 7
+def test_fig7_tracking_amplitude_ratio_and_phase(quick):
+    _, numbers = quick
+    f7 = numbers["fig7"]
+    assert f7["stiffness"] == [7.0, 2.4]
+    assert f7["kp"] == [1000.0, 1000.0]
+    assert f7["kd_is_critical"] is True
+    assert 0.0 < f7["max_link_tracking_error"] < 1e-3
+    assert f7["max_link_tracking_error"] < 1e-3 * max(f7["link_amplitude"])
+    ratio = np.array(f7["amplitude_ratio"])
+    phase = np.array(f7["phase_motor_vs_link_deg"])
+    assert np.all(np.abs(ratio - 1.0) > 0.1)
+    assert np.all(np.abs(phase) > 1.0)
+    # the PD tracks theta_d: simulated and desired motor/link relations agree
+    np.testing.assert_allclose(ratio, f7["desired_amplitude_ratio"], rtol=1e-3)
+    np.testing.assert_allclose(phase, f7["desired_phase_motor_vs_link_deg"], atol=0.1)
+    # both links oscillate with the amplitude the generator reached
+    np.testing.assert_allclose(f7["link_amplitude"], f7["max_amplitude"], rtol=1e-3)
+
+
+def test_fig7_ratio_and_phase_follow_the_linear_filter(quick):
+    """theta_i / q_i = 1 - lambda0 (M e)_i / (k_i + j omega0 d_i) from the filter (17)."""
+    _, numbers = quick
+    f7 = numbers["fig7"]
+    t1 = TABLE1["paper-hw"]
+    M = planar_two_link_mass_matrix(np.zeros(2), t1["m"], t1["c"], t1["J"], t1["l1"])
+    lam = f7["lambda0"]
+    k = np.array(f7["stiffness"])
+    d = np.array([0.01, 0.01])
+    h = 1.0 - lam * (M @ np.ones(2)) / (k + 1j * math.sqrt(lam) * d)
+    # small differences come from M(q) varying over the 0.24 rad swing and from c(q, dq)
+    np.testing.assert_allclose(f7["amplitude_ratio"], np.abs(h), rtol=0.03)
+    np.testing.assert_allclose(f7["phase_motor_vs_link_deg"], np.degrees(np.angle(h)), atol=3.0)
+
+
+# ---------------------------------------------------------------------- determinism
+@pytest.mark.slow
+def test_second_run_gives_identical_numbers(quick, tmp_path):
+    out, numbers = quick
+    again = rp.reproduce(tmp_path, grid=3, quick=True)
+    assert json.loads(json.dumps(again)) == json.loads(json.dumps(numbers))
+
+    def stable(path: Path) -> list[str]:
+        return [ln for ln in path.read_text().splitlines() if not ln.startswith("Runtime:")]
+
+    assert stable(tmp_path / "report.md") == stable(out / "report.md")
+
+
+# ---------------------------------------------------------------------- helpers
+def test_fit_oscillation_recovers_amplitude_and_phase():
+    t = np.arange(0.0, 2.0, 1e-3)
+    w = 7.3
+    x = np.column_stack((0.1 + 0.4 * np.cos(w * t + 0.7), -0.2 * np.cos(w * t - 2.5)))
+    fit = rp.fit_oscillation(t, x, w)
+    np.testing.assert_allclose(fit.amplitude, [0.4, 0.2], rtol=1e-9)
+    np.testing.assert_allclose(fit.phase, [0.7, rp.wrap_angle(-2.5 + np.pi)], atol=1e-9)
+    np.testing.assert_allclose(fit.offset, [0.1, 0.0], atol=1e-9)
+    with pytest.raises(ParameterError, match="omega"):
+        rp.fit_oscillation(t, x, 0.0)
+
+
+def test_wrap_angle_range():
+    np.testing.assert_allclose(rp.wrap_angle([3 * np.pi, -np.pi, 0.5, -4.0]),
+                               [np.pi, np.pi, 0.5, -4.0 + 2 * np.pi])
+
+
+def test_crossing_interpolation():
+    variation = [0.9, 0.1, 0.5, np.nan]
+    alpha = [0.8, 2.0, 1.2, 5.0]
+    # sorted: (0.1, 2.0), (0.5, 1.2), (0.9, 0.8): crosses 1 half way between 0.5 and 0.9
+    assert rp.alpha_crossing(variation, alpha) == pytest.approx(0.7)
+    assert rp.alpha_crossing([0.1, 0.2], [2.0, 1.5]) is None
+    assert rp.interpolate_at(variation, alpha, 0.3) == pytest.approx(1.6)
+    assert rp.interpolate_at(variation, alpha, 1.5) is None
+
+
+def test_run_length_covers_the_excitation(quick):
+    _, numbers = quick
+    f7 = numbers["fig7"]
+    excite_end = f7["phases"][0][2]
+    sustain_end = f7["phases"][1][2]
+    predicted = math.log(f7["amplitude"] * math.sqrt(f7["lambda0"]) / 1e-3) / (
+        abs(rp.XI_EXCITE) * math.sqrt(f7["lambda0"]))
+    assert predicted == pytest.approx(excite_end, rel=0.1)
+    assert f7["duration"] == rp.run_length(f7["lambda0"], f7["amplitude"])
+    assert f7["duration"] > sustain_end + 2 * 2 * math.pi / math.sqrt(f7["lambda0"])
+
+
+def test_grid_and_cli_errors(capsys):
+    np.testing.assert_allclose(rp.stiffness_grid(8), np.arange(100.0, 801.0, 100.0))
+    with pytest.raises(ParameterError, match="grid"):
+        rp.stiffness_grid(1)
+    assert main(["reproduce", "--out", "unused", "--grid", "1"]) == 2
+    assert "--grid 1" in capsys.readouterr().err

@@ -1,0 +1,160 @@
+"""Stiffness sweeps: reference/batched engines, resume, executors, files, CLI hooks."""
+
+import argparse
+import json
+import re
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from sea_pin import sweep as sweep_mod
+from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.experiment import Experiment, run_experiment
+from sea_pin.schedule import DampingSchedule
+from sea_pin.sweep import SweepResult, parse_grid, run_stiffness_batch, run_sweep
+
+#: Reference-engine sweep vs run_experiment at the same point.
+RTOL_REF = 1e-12
+#: Batched vs reference engine.
+RTOL_BATCH = 1e-10
+
+K1 = [300.0, 600.0]
+K2 = [350.0, 650.0]
+
+
+@pytest.fixture(scope="module")
+def base():
+    return Experiment(robot="paper-sim", duration=2.6,
+                      schedule=DampingSchedule.excite_sustain_stop(amplitude=0.3,
+                                                                   sustain_periods=2.0))
+
+
+@pytest.fixture(scope="module")
+def local(base):
+    return run_sweep(base, K1, K2, engine="batch", progress=False, batch_size=2, num_threads=1)
+
+
+def _assert_same(a, b, rtol=0.0):
+    np.testing.assert_array_equal(a.status, b.status)
+    for key in ("alpha", "beta", "eigenvalue_variation", "lambda0"):
+        np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=rtol, atol=0, err_msg=key)
+    np.testing.assert_allclose(a.extra["final_state"], b.extra["final_state"], rtol=rtol,
+                               atol=rtol * np.nanmax(np.abs(b.extra["final_state"])))
+
+
+def test_reference_sweep_equals_single_runs_and_batch(base, local):
+    ref = run_sweep(base, K1, K2, engine="reference", progress=False)
+    assert ref.alpha.shape == (2, 2)
+    for i, k1 in enumerate(K1):
+        for j, k2 in enumerate(K2):
+            single = run_experiment(base.replace(sea={"stiffness": [k1, k2]}))
+            assert ref.status[i, j] == single.summary["status"] == "ok"
+            for key in ("alpha", "beta", "eigenvalue_variation", "lambda0"):
+                np.testing.assert_allclose(getattr(ref, key)[i, j], single.summary[key],
+                                           rtol=RTOL_REF, atol=0)
+    _assert_same(local, ref, RTOL_BATCH)
+    assert local.engine == "batch"
+
+
+def test_interrupted_sweep_resumes_to_identical_result(base, local, tmp_path):
+    calls = []
+
+    def stop_after_two(done, total):
+        calls.append((done, total))
+        if done >= 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(base, K1, K2, out_dir=tmp_path, progress=stop_after_two, batch_size=1,
+                  num_threads=1)
+    assert len(list((tmp_path / "points").glob("point_*.json"))) == 2
+    seen = []
+    resumed = run_sweep(base, K1, K2, out_dir=tmp_path, resume=True, batch_size=2,
+                        num_threads=1, progress=lambda d, t: seen.append(d))
+    assert seen == [4]  # the two missing points ran as one batch
+    _assert_same(resumed, local)
+    # a different grid in the same folder is refused
+    with pytest.raises(ConfigurationError, match="different sweep"):
+        run_sweep(base, K1, [350.0, 700.0], out_dir=tmp_path, resume=True, progress=False)
+
+
+def test_process_pool_equals_local(base, local):
+    with ProcessPoolExecutor(2) as ex:
+        remote = run_sweep(base, K1, K2, executor=ex, progress=False, batch_size=1, num_threads=1)
+    _assert_same(remote, local)
+
+
+def test_dask_executor_equals_local(base, local):
+    import distributed
+    # processes=False with tcp on 127.0.0.1 (the default in-process transport rejects a host)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp", host="127.0.0.1",
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        remote = run_sweep(base, K1, K2, executor=client.get_executor(), progress=False,
+                           batch_size=2, num_threads=1)
+    _assert_same(remote, local)
+
+
+def test_save_load_and_summary(local, tmp_path):
+    local.save(tmp_path)
+    for name in ("sweep.npz", "summary.json", "alpha.png", "beta.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    best = local.argmax()
+    i, j = best["i"], best["j"]
+    assert best["alpha"] == np.max(local.alpha) == local.alpha[i, j]
+    assert summary["argmax"]["k1"] == K1[i] and summary["argmax"]["k2"] == K2[j]
+    assert summary["status_counts"]["ok"] == 4
+    rho = summary["spearman_alpha_beta"]
+    assert -1.0 <= rho <= 1.0
+    loaded = SweepResult.load(tmp_path)
+    _assert_same(loaded, local)
+    np.testing.assert_array_equal(loaded.k1, K1)
+
+
+def test_general_stiffness_list_and_failures(base):
+    recs = run_stiffness_batch(base, [[400.0, 400.0]], engine="reference")
+    assert recs[0]["status"] == "ok" and recs[0]["alpha"] > 1.0
+    diverging = base.replace(duration=0.1, sea={"motor_inertia": 1e-3, "kd": 10.0})
+    res = run_sweep(diverging, [100.0], [100.0, 800.0], engine="reference", progress=False)
+    assert list(res.status.ravel()) == ["diverged", "diverged"]
+    for reason in res.reasons.ravel():
+        assert re.search(r"DivergenceError: simulation diverged at t=0\.0\d* s", reason), reason
+    with pytest.raises(ConfigurationError, match="no grid point"):
+        res.argmax()
+
+
+def test_bad_inputs_are_named(base):
+    with pytest.raises(ParameterError, match="START:STOP:COUNT"):
+        parse_grid("100-800-36", "k1")
+    with pytest.raises(ParameterError, match="'100:800:x'"):
+        parse_grid("100:800:x", "k1")
+    with pytest.raises(ParameterError, match="START:STOP:COUNT"):
+        parse_grid("100:800:0", "k2")
+    np.testing.assert_allclose(parse_grid("100:800:8"), np.linspace(100, 800, 8))
+    timed = base.replace(schedule=DampingSchedule.excite_sustain_stop(amplitude=None,
+                                                                      excite_duration=2.0))
+    with pytest.raises(ConfigurationError, match="amplitude-triggered"):
+        run_sweep(timed, K1, K2, progress=False)
+    with pytest.raises(ParameterError, match="engine"):
+        run_sweep(base, K1, K2, engine="gpu")
+    with pytest.raises(ConfigurationError, match="2-joint"):
+        run_sweep(Experiment(robot="ur5"), K1, K2)
+
+
+def test_cli_hooks(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    sweep_mod.add_arguments(parser)
+    args = parser.parse_args(["--k1", "400:400:1", "--k2", "300:500:2", "--out", str(tmp_path),
+                              "--amplitude", "0.3", "--duration", "2.6", "--engine", "reference"])
+    assert sweep_mod.run(args) == 0
+    out = capsys.readouterr().out
+    assert "Spearman correlation of alpha with beta" in out and "argmax alpha" in out
+    assert (tmp_path / "alpha.png").exists()
+    loaded = SweepResult.load(tmp_path)
+    assert loaded.alpha.shape == (1, 2) and np.all(loaded.status == "ok")
+    bad = parser.parse_args(["--k1", "400", "--k2", "1:2:2", "--out", str(tmp_path)])
+    with pytest.raises(ParameterError, match="--k1='400'"):
+        sweep_mod.run(bad)
