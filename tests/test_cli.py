@@ -8,19 +8,9 @@ import numpy as np
 import pytest
 
 from sea_pin.cli import main
+from sea_pin.experiment import SUMMARY_KEYS as EXPERIMENT_SUMMARY_KEYS
 
-SUMMARY_KEYS = (
-    "lambda0",
-    "f0_hz",
-    "alpha",
-    "beta",
-    "eigenvalue_variation",
-    "max_link_tracking_error",
-    "max_motor_tracking_error",
-    "motor_energy",
-    "motor_loop_margin",
-    "parameters",
-)
+SUMMARY_KEYS = (*EXPERIMENT_SUMMARY_KEYS, "parameters")
 CONTROLLED_ARRAYS = (
     "t",
     "q",

@@ -7,6 +7,7 @@ import pytest
 
 from sea_pin import DampingSchedule, Experiment, ExperimentResult, run_experiment
 from sea_pin.errors import ConfigurationError
+from sea_pin.experiment import SUMMARY_KEYS
 from sea_pin.metrics import motion_embodiment, stiffness_embodiment, sustain_window
 
 STEP_HALVING_TOL = 1e-8  # rad: max |q_h(t) - q_{h/2}(t)| over a 10 s run
@@ -107,17 +108,7 @@ def test_result_round_trip(sim_run, tmp_path):
     np.testing.assert_array_equal(back.q, sim_run.q)
     np.testing.assert_array_equal(back.desired.theta_d, sim_run.desired.theta_d)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    for key in (
-        "lambda0",
-        "f0_hz",
-        "alpha",
-        "beta",
-        "eigenvalue_variation",
-        "max_link_tracking_error",
-        "max_motor_tracking_error",
-        "motor_energy",
-        "motor_loop_margin",
-    ):
+    for key in SUMMARY_KEYS:
         assert summary[key] == pytest.approx(sim_run.summary[key], rel=1e-15)
     params = summary["parameters"]
     for key in (

@@ -73,6 +73,20 @@ OVERRIDABLE = (
     "torque_limit",
 )
 
+#: Keys every controlled run's ``summary.json`` carries (the CLI contract), besides
+#: ``parameters``, ``limits``, ``phases`` and ``status``.
+SUMMARY_KEYS = (
+    "lambda0",
+    "f0_hz",
+    "alpha",
+    "beta",
+    "eigenvalue_variation",
+    "max_link_tracking_error",
+    "max_motor_tracking_error",
+    "motor_energy",
+    "motor_loop_margin",
+)
+
 #: Default excitation amplitude targets [rad] of the bundled robots.
 DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15, "ur5": 0.1, "panda": 0.1}
 
