@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ._validation import FloatArray, as_vector
 from .controller import motor_torque
@@ -550,8 +551,12 @@ def evaluate(
 
 
 def mass_matrices(robot: SeaRobot, q: FloatArray) -> FloatArray:
-    """M(q_k) for every row of q, shape (T, n, n)."""
-    return np.stack([robot.mass_matrix(qk) for qk in q]) if len(q) else np.zeros((0, robot.n, robot.n))
+    """M(q_k) for every row of q, shape (T, n, n) (CRBA, upper triangle mirrored)."""
+    if not len(q):
+        return np.zeros((0, robot.n, robot.n))
+    model, data = robot.model, robot.data
+    upper = np.triu(np.stack([pin.crba(model, data, qk) for qk in np.asarray(q, float)]))
+    return upper + np.triu(upper, 1).swapaxes(1, 2)
 
 
 def parameters_block(

@@ -254,6 +254,7 @@ class ScheduleState:
     xi_from: FloatArray | None = None
     xi_now: FloatArray | None = None
     _phi: dict[int, FloatArray] = field(default_factory=dict)
+    _steady: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property
     def phase(self) -> Phase:
@@ -263,10 +264,14 @@ class ScheduleState:
     def xi(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Damping ratio, its rate and its curvature at t, for the current phase (t >= its start)."""
         target = self.xis[self.index]
-        zero = np.zeros_like(target)
-        if self.xi_from is None or self.ramp == 0.0:
-            return target, zero, zero
-        s, ds, dds = smoothstep5((t - self.switch_times[-1]) / self.ramp)
+        start = self.switch_times[-1]
+        if self.xi_from is None or self.ramp == 0.0 or t >= start + self.ramp:
+            # hot path of every integration stage: no ramp in progress
+            if self._steady is None or self._steady[0] is not target:
+                zero = np.zeros_like(target)
+                self._steady = (target, zero, zero)
+            return self._steady
+        s, ds, dds = smoothstep5((t - start) / self.ramp)
         diff = target - self.xi_from
         return self.xi_from + s * diff, ds / self.ramp * diff, dds / self.ramp**2 * diff
 
