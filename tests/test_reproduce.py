@@ -81,8 +81,9 @@ def test_report_table_rows_hold_paper_and_our_numbers(quick):
     _, ours = row(rows, "Spearman")
     assert floats(ours)[0] == pytest.approx(sw["spearman_alpha_beta"], abs=1e-4)
     _, ours = row(rows, "max |q1 - q2|, Fig. 6")
-    assert floats(ours) == pytest.approx([f6["max_link_difference"],
-                                          f6["max_link_difference_fine"]], rel=PRINT_RTOL)
+    assert floats(ours) == pytest.approx([f6["max_link_difference"]], rel=PRINT_RTOL)
+    _, ours = row(rows, "max link tracking error, Fig. 6")
+    assert floats(ours) == pytest.approx([f6["max_link_tracking_error"]], rel=PRINT_RTOL)
     _, ours = row(rows, "max link tracking error, Fig. 7")
     assert floats(ours)[0] == pytest.approx(f7["max_link_tracking_error"], rel=PRINT_RTOL)
     _, ours = row(rows, "motor/link amplitude ratio, Fig. 7")
@@ -135,13 +136,19 @@ def test_fig6_links_coincide_and_alpha_above_one(quick):
     f6 = numbers["fig6"]
     assert f6["stiffness"] == [numbers["sweep"]["argmax"]["k1"], numbers["sweep"]["argmax"]["k2"]]
     assert f6["max_desired_link_difference"] == 0.0
-    assert f6["max_link_difference_fine"] <= rp.COINCIDENCE_TOL
+    # PD sampled at 1 kHz, continuous feed-forward: the links coincide at the default rate
+    assert (f6["rate_hz"], f6["feedforward"]) == (1000.0, "continuous")
+    assert 0.0 < f6["max_link_difference"] <= rp.COINCIDENCE_TOL
     assert f6["links_coincide"] is True
-    # zero-order-hold error ~ dt^2: 20x the rate shrinks it ~400x
-    assert f6["fine_rate_hz"] == 20_000.0
-    assert 100.0 < f6["max_link_difference"] / f6["max_link_difference_fine"] < 1000.0
+    assert f6["max_link_tracking_error"] <= rp.COINCIDENCE_TOL
+    # a held feed-forward breaks the coincidence; the plain hold is worse than the mean
+    holds = f6["holds"]
+    assert list(holds) == list(rp.HOLDS)
+    assert (100 * f6["max_link_difference"] < holds["average"]["max_link_difference"]
+            < holds["sample"]["max_link_difference"])
+    for h in holds.values():
+        assert h["alpha"] == pytest.approx(f6["alpha"], rel=3e-3)  # alpha hardly depends on it
     assert f6["alpha"] > 1.0
-    assert f6["alpha_fine"] == pytest.approx(f6["alpha"], rel=1e-3)
     assert f6["max_velocity_ratio"] > 1.0  # link velocities larger than motor velocities
 
 
@@ -161,6 +168,22 @@ def test_amplitude_series_crosses_one(quick):
     assert runs[0]["alpha"] == numbers["fig6"]["alpha"]  # the 0.5 rad run is the Fig. 6 run
 
 
+def test_sustain_amplitude_is_the_target(quick):
+    """The trigger predicts the post-ramp amplitude: the sustain phase runs at the target."""
+    _, numbers = quick
+    f6, f7 = numbers["fig6"], numbers["fig7"]
+    ser = f6["amplitude_series"]
+    excess = [r["sustain_amplitude"] / r["amplitude"] - 1.0 for r in ser["runs"]]
+    # the trigger fires once the prediction reaches the target, checked once per sample
+    assert min(excess) >= -1e-9
+    assert max(excess) == pytest.approx(ser["max_sustain_excess"], abs=1e-15)
+    assert max(excess) < 2.0 * (f6["step_growth"] - 1.0)
+    assert f6["sustain_amplitude"] == ser["runs"][0]["sustain_amplitude"]
+    # the sine fit of the simulated links over the sustain window sees the same amplitude
+    np.testing.assert_allclose(f7["link_amplitude"], f7["sustain_amplitude"], rtol=1e-4)
+    assert 0.0 <= f7["sustain_amplitude"] / f7["amplitude"] - 1.0 < 2.0 * (f7["step_growth"] - 1)
+
+
 # -------------------------------------------------------------------------- Fig. 7
 def test_fig7_tracking_amplitude_ratio_and_phase(quick):
     _, numbers = quick
@@ -177,8 +200,8 @@ def test_fig7_tracking_amplitude_ratio_and_phase(quick):
     # the PD tracks theta_d: simulated and desired motor/link relations agree
     np.testing.assert_allclose(ratio, f7["desired_amplitude_ratio"], rtol=1e-3)
     np.testing.assert_allclose(phase, f7["desired_phase_motor_vs_link_deg"], atol=0.1)
-    # both links oscillate with the amplitude the generator reached
-    np.testing.assert_allclose(f7["link_amplitude"], f7["max_amplitude"], rtol=1e-3)
+    # both links oscillate with the amplitude the generator sustains
+    np.testing.assert_allclose(f7["link_amplitude"], f7["sustain_amplitude"], rtol=1e-3)
 
 
 def test_fig7_ratio_and_phase_follow_the_linear_filter(quick):

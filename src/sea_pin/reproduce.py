@@ -62,9 +62,11 @@ PAPER: dict[str, Any] = {
 #: Excitation damping ratio of Fig. 6 (paper §5.2).
 XI_EXCITE = -0.42 / math.sqrt(2.0)
 
-#: Amplitude targets [rad] of the Fig. 6 amplitude series (full and --quick runs).
-AMPLITUDES = (0.25, 0.5, 0.75, 1.0, 1.05, 1.1, 1.15, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0)
-QUICK_AMPLITUDES = (0.5, 1.0, 1.5)
+#: Amplitude targets [rad] of the Fig. 6 amplitude series (full and --quick runs). The sustain
+#: amplitude equals the target (the trigger predicts the post-ramp amplitude), so the series
+#: has to reach about 2 rad for alpha to fall below 1 at the argmax of the sweep.
+AMPLITUDES = (0.25, 0.5, 0.75, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
+QUICK_AMPLITUDES = (0.5, 1.0, 1.5, 2.0)
 
 #: Amplitude target [rad] of the sweep and the Fig. 6 operating point (Experiment default).
 SIM_AMPLITUDE = DEFAULT_AMPLITUDE["paper-sim"]
@@ -72,10 +74,11 @@ SIM_AMPLITUDE = DEFAULT_AMPLITUDE["paper-sim"]
 #: Amplitude target [rad] of the Fig. 7 run (Experiment default of paper-hw).
 HW_AMPLITUDE = DEFAULT_AMPLITUDE["paper-hw"]
 
-#: Controller rate [Hz] of the Fig. 6 convergence run that checks the link coincidence.
-FINE_RATE_HZ = 20_000.0
+#: Feed-forward holds the Fig. 6 operating point is rerun with (side note to the default
+#: continuous feed-forward, see :class:`sea_pin.experiment.Experiment`).
+HOLDS = ("average", "sample")
 
-#: Tolerance [rad] on max |q1 - q2| of the Fig. 6 operating point (fine-rate run).
+#: Tolerance [rad] on max |q1 - q2| of the Fig. 6 operating point (1 kHz, continuous feed-forward).
 COINCIDENCE_TOL = 1e-6
 
 Echo = Callable[[str], None]
@@ -210,6 +213,25 @@ def _desired(result: ExperimentResult) -> DesiredTrajectory:
     return result.desired
 
 
+def sustain_amplitude(result: ExperimentResult) -> float:
+    """Desired oscillation amplitude [rad] over the evaluation window (the sustain phase).
+
+    The maximum of the desired envelope over the whole run (``summary["max_amplitude"]``)
+    is taken during the quarter-period ramp to xi = 0, where the envelope at the
+    instantaneous xi is not an amplitude of the motion; in the sustain phase (xi = 0) the
+    envelope is the invariant of the oscillation.
+    """
+    desired = _desired(result)
+    w = window_mask(result.t, (float(result.summary["window"][0]),
+                               float(result.summary["window"][1])))
+    return float(np.max(desired.amplitude[w]))
+
+
+def step_growth(lambda0: float, dt: float, xi: float = XI_EXCITE) -> float:
+    """Growth factor exp(-xi sqrt(lambda0) dt) of the excitation over one sample (eq. 21)."""
+    return math.exp(-xi * math.sqrt(lambda0) * dt)
+
+
 def _status(result: ExperimentResult) -> dict[str, Any]:
     s = result.summary
     return {"status": s["status"], "limits_exceeded": list(s["limits"]["exceeded"])}
@@ -296,10 +318,15 @@ def _edge_note(sweep: Any, best: dict[str, Any]) -> str:
         sides.append(f"k1 = {sweep.k1[i]:.0f}")
     if j in (0, n2 - 1):
         sides.append(f"k2 = {sweep.k2[j]:.0f}")
-    if not sides:
-        return "The argmax is an interior grid point."
     row_best = np.nanmax(sweep.alpha, axis=1)
     col_best = np.nanmax(sweep.alpha, axis=0)
+    if not sides:
+        return (f"The argmax is an interior grid point, at k1/k2 = "
+                f"{sweep.k1[i] / sweep.k2[j]:.2f}. The best alpha at fixed k1 is "
+                f"{_fmt(row_best.tolist(), '.3f')} for k1 = {_fmt(sweep.k1.tolist(), '.0f')}: "
+                "a ridge of high alpha runs at a roughly constant ratio k1/k2 (diagonal springs "
+                "approximating K_d = lambda0 M(q*), whose off-diagonal they cannot supply), and "
+                "along it alpha peaks inside the range.")
     trend = []
     if i == n1 - 1 and np.all(np.diff(row_best) > 0):
         trend.append("the best alpha at fixed k1 rises monotonically with k1 "
@@ -333,18 +360,19 @@ def simulation_study(
     stiffness: Sequence[float],
     *,
     amplitudes: Sequence[float] = AMPLITUDES,
-    fine_rate_hz: float = FINE_RATE_HZ,
+    holds: Sequence[str] = HOLDS,
     echo: Echo | None = None,
 ) -> tuple[ExperimentResult, dict[str, Any]]:
     """Fig. 6: paper-sim at ``stiffness`` and an amplitude series at the same stiffness.
 
-    The operating point is the Experiment default schedule (xi = -0.42/sqrt(2) until the
-    amplitude reaches 0.5 rad, seed e = (1, 1)). The same point is rerun at
-    ``fine_rate_hz`` to show that the link motions coincide up to the controller's
-    zero-order-hold error, which shrinks like dt^2.
+    The operating point is the Experiment default (xi = -0.42/sqrt(2) until the amplitude
+    reaches 0.5 rad, seed e = (1, 1), PD sampled and held at 1 kHz, continuous
+    feed-forward B ddtheta_d + tau_v). Its link motions coincide to ``COINCIDENCE_TOL``.
+    As a side note the point is rerun with each feed-forward hold in ``holds``
+    ("average", "sample"), which shows what a held feed-forward does to that coincidence.
 
     Returns:
-        ``(result at 1 kHz, numbers)``.
+        ``(result, numbers)``.
     """
     k = [float(x) for x in stiffness]
     lam = _lambda0("paper-sim", k)
@@ -353,13 +381,24 @@ def simulation_study(
     res = run_experiment(base)
     desired = _desired(res)
     s = res.summary
-    fine = run_experiment(base.replace(sea={"rate_hz": fine_rate_hz}, substeps=1))
+    robot = base.load_robot()
+    hold_numbers = {}
+    for hold in holds:
+        r = run_experiment(base.replace(feedforward=hold), robot=robot)
+        hold_numbers[hold] = {
+            "alpha": r.summary["alpha"],
+            "max_link_difference": _link_difference(r),
+            "max_link_tracking_error": r.summary["max_link_tracking_error"],
+            "max_motor_tracking_error": r.summary["max_motor_tracking_error"],
+        }
     numbers: dict[str, Any] = {
         "stiffness": k,
         "lambda0": s["lambda0"],
         "f0_hz": s["f0_hz"],
         "amplitude": SIM_AMPLITUDE,
+        "sustain_amplitude": sustain_amplitude(res),
         "max_amplitude": s["max_amplitude"],
+        "step_growth": step_growth(s["lambda0"], robot.params.dt),
         "xi_excite": XI_EXCITE,
         "duration": base.duration,
         "alpha": s["alpha"],
@@ -367,21 +406,28 @@ def simulation_study(
         "eigenvalue_variation": s["eigenvalue_variation"],
         "max_link_tracking_error": s["max_link_tracking_error"],
         "max_motor_tracking_error": s["max_motor_tracking_error"],
-        "max_link_difference": float(np.max(np.abs(res.q[:, 0] - res.q[:, 1]))),
+        "max_link_difference": _link_difference(res),
         "max_desired_link_difference": float(np.max(np.abs(desired.q_d[:, 0]
                                                            - desired.q_d[:, 1]))),
-        "fine_rate_hz": fine_rate_hz,
-        "max_link_difference_fine": float(np.max(np.abs(fine.q[:, 0] - fine.q[:, 1]))),
-        "alpha_fine": fine.summary["alpha"],
+        "feedforward": base.feedforward,
+        "rate_hz": robot.params.rate_hz,
+        "holds": hold_numbers,
+        "deflection_limit": np.asarray(robot.params.deflection_limit, float).tolist(),
+        "torque_limit": np.asarray(robot.params.torque_limit, float).tolist(),
         "max_velocity_ratio": float(np.max(np.abs(res.dq)) / np.max(np.abs(res.dtheta))),
         "window": list(s["window"]),
         "motor_loop_margin": s["motor_loop_margin"],
         **_status(res),
     }
-    numbers["links_coincide"] = numbers["max_link_difference_fine"] <= COINCIDENCE_TOL
+    numbers["links_coincide"] = numbers["max_link_difference"] <= COINCIDENCE_TOL
     numbers["amplitude_series"] = amplitude_series(k, amplitudes, lam, echo=echo,
                                                    known={SIM_AMPLITUDE: res})
     return res, numbers
+
+
+def _link_difference(result: ExperimentResult) -> float:
+    """max_t |q1 - q2| [rad] of a two-joint run."""
+    return float(np.max(np.abs(result.q[:, 0] - result.q[:, 1])))
 
 
 def amplitude_series(stiffness: Sequence[float], amplitudes: Sequence[float], lambda0: float,
@@ -414,6 +460,7 @@ def amplitude_series(stiffness: Sequence[float], amplitudes: Sequence[float], la
             continue
         s = r.summary
         rows.append({"amplitude": float(a), "alpha": s["alpha"], "beta": _float(s["beta"]),
+                     "sustain_amplitude": sustain_amplitude(r),
                      "max_amplitude": s["max_amplitude"],
                      "eigenvalue_variation": s["eigenvalue_variation"],
                      "max_link_tracking_error": s["max_link_tracking_error"],
@@ -428,8 +475,11 @@ def amplitude_series(stiffness: Sequence[float], amplitudes: Sequence[float], la
     amp = [r["amplitude"] for r in rows]
     crossing = alpha_crossing(var, alp)
     limit = PAPER["eigenvalue_variation"]
+    excess = [r["sustain_amplitude"] / r["amplitude"] - 1.0 for r in rows
+              if r.get("sustain_amplitude") is not None]
     return {
         "runs": rows,
+        "max_sustain_excess": max(excess) if excess else None,
         "crossing_variation": crossing,
         "crossing_amplitude": interpolate_crossing(amp, alp, 1.0),
         "alpha_at_paper_variation": interpolate_at(var, alp, limit),
@@ -470,7 +520,9 @@ def hardware_study(*, echo: Echo | None = None) -> tuple[ExperimentResult, Any, 
         "lambda0": s["lambda0"],
         "f0_hz": s["f0_hz"],
         "amplitude": HW_AMPLITUDE,
+        "sustain_amplitude": sustain_amplitude(res),
         "max_amplitude": s["max_amplitude"],
+        "step_growth": step_growth(s["lambda0"], p.dt),
         "duration": exp.duration,
         "phases": s["phases"],
         "window": list(s["window"]),
@@ -479,7 +531,7 @@ def hardware_study(*, echo: Echo | None = None) -> tuple[ExperimentResult, Any, 
         "eigenvalue_variation": s["eigenvalue_variation"],
         "max_link_tracking_error": s["max_link_tracking_error"],
         "max_motor_tracking_error": s["max_motor_tracking_error"],
-        "max_link_difference": float(np.max(np.abs(res.q[:, 0] - res.q[:, 1]))),
+        "max_link_difference": _link_difference(res),
         "link_amplitude": fq.amplitude.tolist(),
         "motor_amplitude": fth.amplitude.tolist(),
         "amplitude_ratio": (fth.amplitude / fq.amplitude).tolist(),
@@ -512,6 +564,10 @@ def _pct(x: Any) -> str:
     return "n/a" if x is None else f"{100 * float(x):.1f} %"
 
 
+def _pct_fine(x: Any) -> str:
+    return "n/a" if x is None else f"{100 * float(x):.2f} %"
+
+
 def report_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     """(quantity, paper, sea_pin, why they differ) rows of the report's table."""
     sw, f6, f7 = numbers["sweep"], numbers["fig6"], numbers["fig7"]
@@ -521,7 +577,7 @@ def report_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         ("optimal stiffness, simulation model (argmax alpha) [Nm/rad]",
          "figure only (Fig. 4)", _fmt((best["k1"], best["k2"]), ".1f"),
          "grid resolution; link-1 length and motor inertia assumed (SPEC §8); see the note "
-         "on the grid boundary below"),
+         "on the argmax below"),
         ("optimal stiffness, hardware setup [Nm/rad]", _fmt(PAPER["hardware_optimum"], ".1f"),
          _fmt(f7["stiffness"], ".1f"), "taken from the paper (not swept here)"),
         ("alpha at the Fig. 6 operating point", _fmt(PAPER["alpha"], ".2f"),
@@ -542,14 +598,18 @@ def report_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
          "definition assumed"),
         ("Spearman correlation of alpha with beta over the sweep", "reciprocal (negative)",
          _fmt(sw["spearman_alpha_beta"], ".4f"), "the paper shows maps only"),
-        ("max |q1 - q2|, Fig. 6 run [rad] (1 kHz / %g kHz)" % (f6["fine_rate_hz"] / 1000),
-         "exactly coincident", _fmt((f6["max_link_difference"], f6["max_link_difference_fine"]),
-                                    ".3e"),
-         "zero-order hold of the 1 kHz controller (error ~ dt^2); the desired motions "
-         "coincide exactly"),
+        ("max |q1 - q2|, Fig. 6 run [rad]", "exactly coincident",
+         _fmt(f6["max_link_difference"], ".3e"),
+         f"the desired motions coincide exactly; the PD is sampled and held at "
+         f"{f6['rate_hz'] / 1000:g} kHz (assumed), the feed-forward is continuous"
+         + _hold_note(f6, "max_link_difference")),
+        ("max link tracking error, Fig. 6 [rad]", "no number",
+         _fmt(f6["max_link_tracking_error"], ".3e"),
+         "same run; sampled PD, continuous feed-forward" + _hold_note(f6,
+                                                                  "max_link_tracking_error")),
         ("max link tracking error, Fig. 7 [rad]", "\"tracks precisely\" (no number)",
-         _fmt(f7["max_link_tracking_error"], ".3e"), "control rate and feed-forward hold "
-         "assumed"),
+         _fmt(f7["max_link_tracking_error"], ".3e"), "1 kHz sampled PD (assumed) with a "
+         "continuous feed-forward"),
         ("motor/link amplitude ratio, Fig. 7 (joint 1, joint 2)", "\"different in amplitude\"",
          _fmt(f7["amplitude_ratio"], ".4f"), "motor inertia B and link-1 length assumed"),
         ("phase of theta_i relative to q_i, Fig. 7 [deg] (joint 1, joint 2)",
@@ -558,11 +618,22 @@ def report_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
     ]
 
 
+def _hold_note(f6: dict[str, Any], key: str) -> str:
+    """'; with a held feed-forward: x (average) / y (sample)' for a Fig. 6 quantity."""
+    holds = f6.get("holds") or {}
+    if not holds:
+        return ""
+    return "; with a held feed-forward: " + " / ".join(
+        f"{_fmt(v[key], '.2e')} ({name})" for name, v in holds.items())
+
+
 def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = None) -> Path:
     """Write ``report.md`` from the numbers of :func:`reproduce`."""
     sw, f6, f7 = numbers["sweep"], numbers["fig6"], numbers["fig7"]
     ser = f6["amplitude_series"]
     growth = math.exp(2.0 * math.pi * abs(XI_EXCITE))
+    excess6 = f6["sustain_amplitude"] / f6["amplitude"] - 1.0
+    excess7 = f7["sustain_amplitude"] / f7["amplitude"] - 1.0
     gap = _gap(ser["runs"], PAPER["eigenvalue_variation"])
     exceeded = ", ".join(f"{k} max {_fmt(v['max'], '.3g')} > {_fmt(v['limit'], 'g')}"
                          for k, v in f7["limits"].items())
@@ -597,12 +668,16 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         f"* Spearman correlation of alpha with beta: {_fmt(sw['spearman_alpha_beta'], '.4f')} "
         "(negative: alpha and beta behave reciprocally, as the paper states).",
         f"* {sw['edge_note']}",
-        f"* The amplitude trigger fires at 0.5 rad, but the desired amplitude reached spans "
-        f"{_fmt(sw['max_amplitude_range'], '.3f')} rad over the grid: with xi = -0.42/sqrt(2) "
-        f"the amplitude grows {growth:.2f}x per period, the trigger is checked on the "
-        "amplitude invariant of the undamped oscillator (which grows in steps, with plateaus at "
-        "the turning points, while xi < 0), and the quarter-period ramp to xi = 0 adds growth. "
-        "Points are compared at similar, not equal, amplitudes.",
+        "* Every point is compared at the same amplitude: the trigger compares the target with "
+        "the amplitude the oscillation will have after the quarter-period ramp to xi = 0 "
+        "(exact for the linear equal-xi generator), so the sustain phase runs at 0.5 rad plus "
+        "the small excess of checking the trigger once per 1 kHz sample (at xi = -0.42/sqrt(2) "
+        f"the amplitude grows {growth:.2f}x per period). At the argmax it is "
+        f"{f6['sustain_amplitude']:.4f} rad ({100 * excess6:+.2f} %; over the amplitude series "
+        f"the excess is at most {_pct_fine(ser['max_sustain_excess'])}). The run maximum of the "
+        f"desired envelope, {_fmt(sw['max_amplitude_range'], '.3f')} rad over the grid, is "
+        "taken during the ramp, where the envelope at the instantaneous xi is not an amplitude "
+        "of the motion.",
         f"* The motor-loop margin sqrt(K_P/B)/sqrt(lambda_max) (SPEC §5) falls to "
         f"{sw['min_motor_loop_margin']:.3g} on the grid: with the assumed B = 0.1 kg m^2 the "
         "motor loop is not faster than the second intrinsic mode at the stiff end.",
@@ -622,28 +697,37 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         f"* max |dq| / max |dtheta| = {f6['max_velocity_ratio']:.4f} (paper: link velocities "
         "slightly larger than motor velocities).",
         f"* Links: the desired motions differ by {f6['max_desired_link_difference']:.1e} rad "
-        f"(e = (1, 1)); the simulated ones by {f6['max_link_difference']:.3e} rad at 1 kHz and "
-        f"{f6['max_link_difference_fine']:.3e} rad at {f6['fine_rate_hz'] / 1000:g} kHz "
-        f"(alpha there {f6['alpha_fine']:.4f}): the difference is the zero-order-hold error of "
-        "the motor loop, which shrinks like dt^2.",
-        f"* Desired amplitude reached: {f6['max_amplitude']:.4f} rad (target "
-        f"{f6['amplitude']} rad). Motor-loop margin {f6['motor_loop_margin']:.3g}"
+        f"(e = (1, 1)); the simulated ones by {f6['max_link_difference']:.3e} rad "
+        f"(tolerance {COINCIDENCE_TOL:g} rad: {'met' if f6['links_coincide'] else 'NOT met'}). "
+        f"The PD is sampled and held at {f6['rate_hz'] / 1000:g} kHz; the feed-forward "
+        f"B ddtheta_d + tau_v is applied as a continuous signal ({f6['feedforward']!r}). Max "
+        f"|q - q_d| = {f6['max_link_tracking_error']:.3e} rad, max |theta - theta_d| = "
+        f"{f6['max_motor_tracking_error']:.3e} rad.",
+        *([("* Side note, held feed-forward at the same rate: "
+            + "; ".join(f"{name!r}: max |q1 - q2| = {v['max_link_difference']:.2e} rad, max "
+                        f"|q - q_d| = {v['max_link_tracking_error']:.2e} rad, alpha = "
+                        f"{v['alpha']:.4f}" for name, v in f6["holds"].items())
+            + ". Holding the feed-forward over a sample makes the links differ by far more "
+            "than the tolerance; alpha hardly changes.")] if f6.get("holds") else []),
+        f"* Sustain amplitude {f6['sustain_amplitude']:.4f} rad for a target of "
+        f"{f6['amplitude']} rad ({100 * excess6:+.2f} %; the envelope grows "
+        f"{100 * (f6['step_growth'] - 1):.2f} % per sample while exciting). Motor-loop margin "
+        f"{f6['motor_loop_margin']:.3g}"
         + (" (< 1: the singular-perturbation assumption of §4.2 does not hold with the "
-           "assumed B; the PD still tracks, but alpha depends on the control rate by "
-           f"{100 * abs(f6['alpha_fine'] / f6['alpha'] - 1):.2f} %)"
+           "assumed B; the PD still tracks theta_d to the error above)"
            if f6["motor_loop_margin"] < 1 else "") + ".",
         "",
         "![Fig. 6 analogue](fig6_simulation.png)",
         "",
         "### Amplitude series",
         "",
-        "| target amplitude [rad] | reached amplitude [rad] | alpha | beta | eigenvalue "
+        "| target amplitude [rad] | sustain amplitude [rad] | alpha | beta | eigenvalue "
         "variation | status | limits exceeded |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in ser["runs"]:
         lines.append(
-            f"| {r['amplitude']:g} | {_fmt(r.get('max_amplitude'), '.3f')} | "
+            f"| {r['amplitude']:g} | {_fmt(r.get('sustain_amplitude'), '.4f')} | "
             f"{_fmt(r['alpha'], '.4f')} | {_fmt(r['beta'], '.4f')} | "
             f"{_pct(r['eigenvalue_variation'])} | {r['status']} | "
             f"{', '.join(r['limits_exceeded']) or r['reason'] or '-'} |")
@@ -657,14 +741,14 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         f"{_fmt(ser['alpha_at_paper_variation'], '.4f')} (paper: 1.50)"
         + (f"; interpolated across the gap {_pct(gap[0])} ... {_pct(gap[1])} of the series"
            if gap else "") + ".",
-        "* The reached amplitude is not a smooth function of the target: the amplitude "
-        "invariant grows only while the links move (d a^2/dt = -4 xi sqrt(lambda0) dq^2 / "
-        "lambda0), so it has plateaus at the turning points, and the quarter-period ramp to "
-        "xi = 0 adds growth that depends on where in the period the trigger fires. Some "
-        "ranges of reached amplitude therefore are not produced by any target at this xi.",
+        "* The sustain amplitude equals the target: the largest excess over the series is "
+        f"{_pct_fine(ser['max_sustain_excess'])} (the trigger is checked once per sample), so "
+        "the eigenvalue variation and alpha are smooth functions of the target.",
         f"* First amplitude with an exceeded limit: {_fmt(ser['first_limit_amplitude'], 'g')} rad "
-        "(paper-sim limits are generous assumptions: deflection 1 rad, torque 500 Nm; the "
-        "simulation keeps running and reports them).",
+        f"(paper-sim limits are generous assumptions: deflection "
+        f"{_fmt(max(f6['deflection_limit']), 'g')} rad, motor torque "
+        f"{_fmt(max(f6['torque_limit']), 'g')} Nm; the simulation keeps running and reports "
+        "them).",
         "",
         "![alpha vs eigenvalue variation](fig6_amplitude_series.png)",
         "",
@@ -684,9 +768,12 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         f"phase of theta_i relative to q_i {_fmt(f7['phase_motor_vs_link_deg'], '.4f')} deg "
         f"(desired: ratio {_fmt(f7['desired_amplitude_ratio'], '.4f')}, phase "
         f"{_fmt(f7['desired_phase_motor_vs_link_deg'], '.4f')} deg).",
-        f"* The desired amplitude reached {f7['max_amplitude']:.4f} rad for a target of "
-        f"{f7['amplitude']} rad (the trigger fires during fast growth, {growth:.2f}x per period, "
-        "and the quarter-period ramp to xi = 0 adds to it).",
+        f"* Sustain amplitude {f7['sustain_amplitude']:.4f} rad for a target of "
+        f"{f7['amplitude']} rad ({100 * excess7:+.2f} %): at f0 = {f7['f0_hz']:.3g} Hz the "
+        f"envelope grows {100 * (f7['step_growth'] - 1):.2f} % per 1 kHz sample while exciting, "
+        "the trigger is checked once per sample, and the predicted post-ramp amplitude it "
+        "checks is a linear function of the state that grows unevenly within a period, so the "
+        "excess can exceed one sample's envelope growth.",
         "* Why the motors differ from the links: theta_d = q_d + K^-1 tau_d with tau_d = "
         "-lambda0 M(q_d) (q_d - q*) + c in the sustain phase, so theta_i / q_i = 1 - lambda0 "
         "(M e)_i / (k_i (1 + j omega0 d_i / k_i)). Joint 1's spring nearly embodies the mode "
@@ -709,17 +796,22 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         "not depend on B, so alpha and beta hardly do; B sets the motor-loop margin "
         f"(Fig. 6: {f6['motor_loop_margin']:.3g}, Fig. 7: {f7['motor_loop_margin']:.3g}) and with "
         "it the tracking errors and the motor torque.",
-        "* **Control rate** (1 kHz zero-order hold, assumed): the only reason the simulated links "
-        "do not coincide exactly; the error falls like dt^2 (table above).",
+        "* **Control rate** (1 kHz, assumed): the PD is sampled and held at this rate and the "
+        "feed-forward is interpolated from samples at this rate; the simulated links coincide "
+        f"to {f6['max_link_difference']:.1e} rad (Fig. 6) and {f7['max_link_difference']:.1e} "
+        "rad (Fig. 7), not exactly.",
         "* **Amplitude target** (0.5 rad sim, 0.15 rad hardware, assumed): the paper gives no "
         "amplitude for Fig. 6 and 7. alpha falls with amplitude, so we also compare at the "
         "paper's eigenvalue variation via the amplitude series.",
         "* **Window definition**: the paper integrates over 'an oscillation period' at an "
         "arbitrary t1; we use the whole periods of the sustain phase after its quarter-period "
         "xi ramp, where the desired motion is a pure oscillation.",
-        "* **Feed-forward hold**: B theta_dd + tau_v is held as its trapezoidal mean over each "
-        "sample period ('average'), which removes the half-sample lag of a plain ZOH; it "
-        "changes the tracking errors, not alpha or beta.",
+        "* **Feed-forward** (assumed): B theta_dd + tau_v is known in advance from the "
+        "generator, so we apply it as a continuous signal (quadratic interpolation of the "
+        "samples at the integrator's stage times) while the PD stays sampled. Holding it per "
+        "sample instead ('average': trapezoid mean; 'sample': plain zero-order hold) raises the "
+        "tracking errors and the link difference by orders of magnitude (Fig. 6 side note), "
+        "not alpha or beta.",
         "* The paper's hardware optimum k1 = 7.0 Nm/rad lies outside Table 1's stated range "
         "(2.4 ... 6.5); we use it as published.",
     ]
@@ -793,13 +885,13 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
     rows = [r for r in ser["runs"] if r["alpha"] is not None]
     plotting.save_figure(plotting.alpha_vs_variation(
         [r["eigenvalue_variation"] for r in rows], [r["alpha"] for r in rows],
-        amplitudes=[r["max_amplitude"] for r in rows], crossing=ser["crossing_variation"]),
+        amplitudes=[r["sustain_amplitude"] for r in rows], crossing=ser["crossing_variation"]),
         out / "fig6_amplitude_series.png")
     if ser["crossing_variation"] is None:
         problems.append("the amplitude series does not cross alpha = 1; extend AMPLITUDES")
     if not f6["links_coincide"]:
-        problems.append(f"Fig. 6 links differ by {f6['max_link_difference_fine']:.3g} rad at "
-                        f"{f6['fine_rate_hz']:g} Hz (tolerance {COINCIDENCE_TOL:g} rad)")
+        problems.append(f"Fig. 6 links differ by {f6['max_link_difference']:.3g} rad "
+                        f"(tolerance {COINCIDENCE_TOL:g} rad)")
     say(f"  alpha = {f6['alpha']:.3f}, crossing at {_pct(ser['crossing_variation'])}")
 
     t0 = lap("Fig. 6", t0)
