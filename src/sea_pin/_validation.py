@@ -69,17 +69,6 @@ def as_positive_vector(
     return arr
 
 
-def as_square(value: ArrayLike, n: int, name: str) -> FloatArray:
-    """Return ``value`` as a read-only float ``(n, n)`` matrix."""
-    arr = np.array(value, dtype=float)
-    if arr.shape != (n, n):
-        raise DimensionError(f"{name} has shape {arr.shape}, expected ({n}, {n})")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name} contains non-finite values")
-    arr.setflags(write=False)
-    return arr
-
-
 def parse_float_list(text: str, name: str) -> list[float]:
     """Parse ``"1,2.5,3"`` into floats, with an error that names the flag."""
     try:

@@ -38,7 +38,7 @@ import pinocchio as pin
 
 from ._validation import FloatArray, as_vector
 from .controller import motor_torque
-from .errors import ConfigurationError, ParameterError
+from .errors import ConfigurationError
 from .generator import DesiredTrajectory, Seed, TrajectoryGenerator
 from .metrics import (
     Metrics,
@@ -703,11 +703,3 @@ def _run_passive(
     return ExperimentResult(
         t=t, q=q, dq=dq, theta=th, dtheta=dth, tau_m=taus, lambda1=lambda1, summary=summary
     )
-
-
-def check_initial_length(values: Any, n: int, name: str) -> FloatArray:
-    """Validate a user-supplied initial state vector."""
-    try:
-        return as_vector(values, n, name)
-    except ParameterError:
-        raise
