@@ -190,9 +190,8 @@ def load_robot(
                 f"{list(names)} (order matters)"
             )
     if overrides:
-        sea = sea.replace(
-            **{k: (np.asarray(v, float) if k != "kd" or v is not None else v) for k, v in overrides.items()}
-        )
+        # kd=None means "critically damped"; every other override is a per-joint vector
+        sea = sea.replace(**{k: v if v is None else np.asarray(v, float) for k, v in overrides.items()})
     return SeaRobot(
         model,
         sea,
