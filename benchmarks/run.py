@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from baseline import run_baseline  # noqa: E402
 from sea_pin.batch import run_batch  # noqa: E402
 from sea_pin.experiment import Experiment, run_experiment  # noqa: E402
+from sea_pin.sweep import grid_substeps  # noqa: E402
 
 
 def timed(fn, repeats):
@@ -68,6 +69,10 @@ def w2(repeats, stride, threads, baseline_points, dtau, memory=True):
     sub = k[::stride]
     grid = np.array([[a, b] for a in sub for b in sub])
     exp = Experiment(robot="paper-sim", duration=10.0, feedforward="average")
+    # as sea_pin.sweep.run_sweep does: one plant step for the whole 36 x 36 grid
+    full = np.array([[a, b] for a in k for b in k])
+    exp = exp.replace(substeps=grid_substeps(exp, full))
+    print(f"W2 plant substeps (finest of the grid): {exp.substeps}")
     steps = int(round(exp.duration * 1000))
     rng = np.random.default_rng(0)
     pick = rng.choice(len(grid), size=baseline_points, replace=False)

@@ -12,7 +12,7 @@ from sea_pin import sweep as sweep_mod
 from sea_pin.errors import ConfigurationError, ParameterError
 from sea_pin.experiment import Experiment, run_experiment
 from sea_pin.schedule import DampingSchedule
-from sea_pin.sweep import SweepResult, parse_grid, run_stiffness_batch, run_sweep
+from sea_pin.sweep import SweepResult, grid_substeps, parse_grid, run_stiffness_batch, run_sweep
 
 #: Reference-engine sweep vs run_experiment at the same point.
 RTOL_REF = 1e-12
@@ -25,9 +25,11 @@ K2 = [350.0, 650.0]
 
 @pytest.fixture(scope="module")
 def base():
-    return Experiment(robot="paper-sim", duration=2.6,
-                      schedule=DampingSchedule.excite_sustain_stop(amplitude=0.3,
-                                                                   sustain_periods=2.0))
+    return Experiment(
+        robot="paper-sim",
+        duration=2.6,
+        schedule=DampingSchedule.excite_sustain_stop(amplitude=0.3, sustain_periods=2.0),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +41,12 @@ def _assert_same(a, b, rtol=0.0):
     np.testing.assert_array_equal(a.status, b.status)
     for key in ("alpha", "beta", "eigenvalue_variation", "lambda0"):
         np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=rtol, atol=0, err_msg=key)
-    np.testing.assert_allclose(a.extra["final_state"], b.extra["final_state"], rtol=rtol,
-                               atol=rtol * np.nanmax(np.abs(b.extra["final_state"])))
+    np.testing.assert_allclose(
+        a.extra["final_state"],
+        b.extra["final_state"],
+        rtol=rtol,
+        atol=rtol * np.nanmax(np.abs(b.extra["final_state"])),
+    )
 
 
 def test_reference_sweep_equals_single_runs_and_batch(base, local):
@@ -48,11 +54,16 @@ def test_reference_sweep_equals_single_runs_and_batch(base, local):
     assert ref.alpha.shape == (2, 2)
     for i, k1 in enumerate(K1):
         for j, k2 in enumerate(K2):
-            single = run_experiment(base.replace(sea={"stiffness": [k1, k2]}))
+            # a sweep integrates every point with one step, the finest of its grid
+            assert ref.experiment["substeps"] == grid_substeps(base, [(a, b) for a in K1 for b in K2])
+            single = run_experiment(
+                base.replace(substeps=ref.experiment["substeps"], sea={"stiffness": [k1, k2]})
+            )
             assert ref.status[i, j] == single.summary["status"] == "ok"
             for key in ("alpha", "beta", "eigenvalue_variation", "lambda0"):
-                np.testing.assert_allclose(getattr(ref, key)[i, j], single.summary[key],
-                                           rtol=RTOL_REF, atol=0)
+                np.testing.assert_allclose(
+                    getattr(ref, key)[i, j], single.summary[key], rtol=RTOL_REF, atol=0
+                )
     _assert_same(local, ref, RTOL_BATCH)
     assert local.engine == "batch"
 
@@ -66,12 +77,19 @@ def test_interrupted_sweep_resumes_to_identical_result(base, local, tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(base, K1, K2, out_dir=tmp_path, progress=stop_after_two, batch_size=1,
-                  num_threads=1)
+        run_sweep(base, K1, K2, out_dir=tmp_path, progress=stop_after_two, batch_size=1, num_threads=1)
     assert len(list((tmp_path / "points").glob("point_*.json"))) == 2
     seen = []
-    resumed = run_sweep(base, K1, K2, out_dir=tmp_path, resume=True, batch_size=2,
-                        num_threads=1, progress=lambda d, t: seen.append(d))
+    resumed = run_sweep(
+        base,
+        K1,
+        K2,
+        out_dir=tmp_path,
+        resume=True,
+        batch_size=2,
+        num_threads=1,
+        progress=lambda d, t: seen.append(d),
+    )
     assert seen == [4]  # the two missing points ran as one batch
     _assert_same(resumed, local)
     # a different grid in the same folder is refused
@@ -87,13 +105,22 @@ def test_process_pool_equals_local(base, local):
 
 def test_dask_executor_equals_local(base, local):
     import distributed
+
     # processes=False with tcp on 127.0.0.1 (the default in-process transport rejects a host)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  protocol="tcp", host="127.0.0.1",
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        remote = run_sweep(base, K1, K2, executor=client.get_executor(), progress=False,
-                           batch_size=2, num_threads=1)
+    with (
+        distributed.LocalCluster(
+            n_workers=1,
+            threads_per_worker=2,
+            processes=False,
+            protocol="tcp",
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        remote = run_sweep(
+            base, K1, K2, executor=client.get_executor(), progress=False, batch_size=2, num_threads=1
+        )
     _assert_same(remote, local)
 
 
@@ -134,8 +161,7 @@ def test_bad_inputs_are_named(base):
     with pytest.raises(ParameterError, match="START:STOP:COUNT"):
         parse_grid("100:800:0", "k2")
     np.testing.assert_allclose(parse_grid("100:800:8"), np.linspace(100, 800, 8))
-    timed = base.replace(schedule=DampingSchedule.excite_sustain_stop(amplitude=None,
-                                                                      excite_duration=2.0))
+    timed = base.replace(schedule=DampingSchedule.excite_sustain_stop(amplitude=None, excite_duration=2.0))
     with pytest.raises(ConfigurationError, match="amplitude-triggered"):
         run_sweep(timed, K1, K2, progress=False)
     with pytest.raises(ParameterError, match="engine"):
@@ -147,8 +173,22 @@ def test_bad_inputs_are_named(base):
 def test_cli_hooks(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     sweep_mod.add_arguments(parser)
-    args = parser.parse_args(["--k1", "400:400:1", "--k2", "300:500:2", "--out", str(tmp_path),
-                              "--amplitude", "0.3", "--duration", "2.6", "--engine", "reference"])
+    args = parser.parse_args(
+        [
+            "--k1",
+            "400:400:1",
+            "--k2",
+            "300:500:2",
+            "--out",
+            str(tmp_path),
+            "--amplitude",
+            "0.3",
+            "--duration",
+            "2.6",
+            "--engine",
+            "reference",
+        ]
+    )
     assert sweep_mod.run(args) == 0
     out = capsys.readouterr().out
     assert "Spearman correlation of alpha with beta" in out and "argmax alpha" in out

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_vector
 from .errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
-from .experiment import Experiment, atomic_write, run_experiment
+from .experiment import Experiment, atomic_write, auto_substeps, run_experiment
 from .schedule import DampingSchedule
 from .shaping import shape_robot
 
@@ -149,6 +149,26 @@ def run_point_reference(base: Experiment, stiffness: ArrayLike, robot: Any = Non
         return failed_point(k, exc, lam), None
     final = np.concatenate((res.q[-1], res.dq[-1], res.theta[-1], res.dtheta[-1]))
     return point_summary(res.summary, final), (res if keep_trajectory else None)
+
+
+def grid_substeps(base: Experiment, stiffness_list: ArrayLike) -> int:
+    """One plant step for a whole sweep, the finest auto_substeps over its stiffness vectors.
+
+    See :func:`sea_pin.experiment.auto_substeps`. Every grid point is then integrated with the
+    same step (comparable numerics), and the batched engine advances the whole grid as one
+    group instead of one group per step size. Points whose rest configuration cannot be held
+    are skipped here (they fail in the run).
+    """
+    robot = base.load_robot()
+    best = 1
+    for k in np.atleast_2d(np.asarray(stiffness_list, dtype=float)):
+        candidate = robot.with_stiffness(k)
+        try:
+            shaping = shape_robot(candidate, mode=base.mode)
+        except SeaPinError:
+            continue
+        best = max(best, auto_substeps(candidate, shaping))
+    return best
 
 
 def run_stiffness_batch(base: Experiment, stiffness_list: ArrayLike, *, engine: str = "batch",
@@ -474,6 +494,8 @@ def run_sweep(
             f"a k1 x k2 sweep needs a 2-joint robot, '{base.robot}' has {n} joints; use "
             "run_stiffness_batch(base, stiffness_list) for general stiffness vectors"
         )
+    if base.substeps is None:
+        base = base.replace(substeps=grid_substeps(base, [(a, b) for a in k1a for b in k2a]))
     grid = [(i, j) for i in range(k1a.size) for j in range(k2a.size)]
     points_dir = None
     records: dict[tuple[int, int], dict[str, Any]] = {}
