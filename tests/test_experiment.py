@@ -25,6 +25,8 @@ def test_paper_sim_excite_sustain_stop(sim_run):
     assert 1.0 < s["alpha"] < 3.0
     assert 0.0 < s["beta"] < 1.0
     assert s["max_amplitude"] > 0.5
+    # the amplitude trigger (target 0.5 rad) lets the window run at the target
+    assert 0.5 <= s["sustain_amplitude"] <= 0.5 * 1.01
     # stop phase brings the oscillation down
     assert np.abs(sim_run.q[-1]).max() < 0.01 * np.abs(sim_run.q).max()
 

@@ -634,6 +634,8 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
         "limits": limits,
         "phases": [list(s) for s in desired.phase_spans],
         "max_amplitude": float(desired.amplitude.max()),
+        # the amplitude the evaluation window runs at (the trigger's target, to ~1-3 %)
+        "sustain_amplitude": float(desired.amplitude[window_mask(desired.t, metrics.window)].max()),
         "parameters": parameters_block(robot, experiment, schedule, integrator),
     }
     return ExperimentResult(
