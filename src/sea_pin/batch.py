@@ -27,13 +27,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from . import schedule as _schedule_module
 from ._validation import FloatArray
 from .errors import ConfigurationError, ParameterError, SeaPinError
 from .experiment import Experiment, auto_substeps
 from .model import SeaRobot
 from .plant import DIVERGENCE_BOUND
-from .schedule import DampingSchedule, ScheduleState, desired_amplitude
+from .schedule import DampingSchedule, ScheduleState
 from .shaping import first_eigenvalue_batch, motor_loop_margin, shape_robot
 
 #: Pinocchio threads used by default. One: on the 2-core target machine two OpenMP threads
@@ -278,7 +277,7 @@ def _run_group(base: Experiment, robot: SeaRobot, robots: list[SeaRobot], m: int
                                                     float(sh.eigenvalues[-1]))))
         states.append(schedule.start(n, sh.lambda0))
         try:
-            v0[:, b] = _seed(base).velocity(sh)
+            v0[:, b] = base.resolved_seed().velocity(sh)
         except SeaPinError as exc:
             v0[:, b] = 0.0
             fail(b, exc)
@@ -437,8 +436,7 @@ def _run_group(base: Experiment, robot: SeaRobot, robots: list[SeaRobot], m: int
                 for b in map(int, np.flatnonzero(alive & (sched.index + 1 < len(names)))):
                     st = states[b]
                     try:
-                        amp_b = _trigger_amplitude(st, qn[:, b] - q_star[:, 0], dqn[:, b],
-                                                   float(lam[b]), t_n)
+                        amp_b = st.trigger_amplitude(qn[:, b] - q_star[:, 0], dqn[:, b], t_n)
                         if st.advance(t_n, amp_b):
                             sched.sync(b, st)
                             switched[b] = True
@@ -580,30 +578,14 @@ def _run_group(base: Experiment, robot: SeaRobot, robots: list[SeaRobot], m: int
     return out
 
 
-def _trigger_amplitude(state: ScheduleState, e: FloatArray, de: FloatArray, lambda0: float,
-                       t: float) -> float:
-    """The amplitude system's trigger compares with its target at step boundary t.
-
-    Delegates to the core's ScheduleState (``trigger_amplitude`` where it exists), so the
-    batched engine follows the reference generator's trigger exactly.
-    """
-    trigger = getattr(state, "trigger_amplitude", None)
-    if trigger is None:
-        return float(np.max(desired_amplitude(e, de, np.zeros_like(e), lambda0)))
-    state.xi_now = state.xi(t)[0]
-    return float(trigger(e, de, False))
-
-
 def _amplitude(e: FloatArray, de: FloatArray, lam: FloatArray, w: FloatArray, xi: FloatArray
                ) -> FloatArray:
     """Per-system max_i a_i of the desired motion (the generator's recorded amplitude).
 
-    The envelope sqrt(e^2 + ((de + xi w e) / w_d)^2) where the core defines
-    ``envelope_amplitude`` (0 < |xi| < 1), else SPEC §3's sqrt(e^2 + de^2 / lambda0).
+    :func:`sea_pin.schedule.envelope_amplitude` with one xi per system: the envelope
+    sqrt(e^2 + ((de + xi w e) / w_d)^2) for 0 < |xi| < 1, else sqrt(e^2 + de^2 / lambda0).
     """
     plain = np.sqrt(e * e + de * de / lam)
-    if not hasattr(_schedule_module, "envelope_amplitude"):
-        return np.max(plain, axis=0)
     use = (xi != 0.0) & (np.abs(xi) < 1.0)
     x = np.where(use, xi, 0.0)
     z = (de + x * w * e) / (w * np.sqrt(1.0 - x * x))
@@ -666,9 +648,3 @@ def _divergence(xb: FloatArray, t: float, n: int) -> SeaPinError:
     except SeaPinError as exc:
         return exc
     raise AssertionError("unreachable")  # pragma: no cover
-
-
-def _seed(base: Experiment) -> Any:
-    """The experiment's seed (``resolved_seed()`` where the Experiment has it)."""
-    resolve = getattr(base, "resolved_seed", None)
-    return resolve() if resolve is not None else base.seed

@@ -334,8 +334,7 @@ class TrajectoryGenerator:
                     f"the trajectory generator diverged at t={t + dt:.4g} s (q_d={q.tolist()}); "
                     "reduce |xi| or the amplitude target"
                 )
-            sched.xi_now = sched.xi((k + 1) * dt)[0]
-            trig[k + 1] = sched.trigger_amplitude(q - self.q_star, dq, self.per_mode)
+            trig[k + 1] = sched.trigger_amplitude(q - self.q_star, dq, (k + 1) * dt, self.per_mode)
             sched.advance((k + 1) * dt, float(trig[k + 1]))
         return DesiredTrajectory(
             t=np.arange(T) * dt,

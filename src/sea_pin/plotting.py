@@ -74,6 +74,14 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
     return path
 
 
+def _finish_time_axes(axes: Any, result: ExperimentResult) -> None:
+    """Shade the phases, add a legend and a grid on every time-series axis."""
+    for ax in axes:
+        _shade_phases(ax, result)
+        ax.legend(loc="upper left", fontsize=7, ncols=4)
+        ax.grid(alpha=0.3)
+
+
 def simulation_panels(result: ExperimentResult, *, title: str | None = None) -> Figure:
     """Fig. 6 analogue: link vs motor positions and velocities, xi(t) and lambda_1(q(t)).
 
@@ -106,10 +114,7 @@ def simulation_panels(result: ExperimentResult, *, title: str | None = None) -> 
     ax_xi.set_ylabel(r"$\xi$ [-]")
     ax_lam.set_ylabel(r"$\lambda_1$ [1/s$^2$]")
     ax_lam.set_xlabel("time [s]")
-    for ax in axes[:, 0]:
-        _shade_phases(ax, result)
-        ax.legend(loc="upper left", fontsize=7, ncols=4)
-        ax.grid(alpha=0.3)
+    _finish_time_axes(axes[:, 0], result)
     s = result.summary
     fig.suptitle(title or (
         rf"$\alpha$ = {s['alpha']:.3f}, $\beta$ = {float(s['beta']):.3f}, "
@@ -151,10 +156,7 @@ def hardware_panels(result: ExperimentResult, *, title: str | None = None) -> Fi
     ax_eq.set_ylabel("link error [rad]")
     ax_eth.set_ylabel("motor error [rad]")
     ax_eth.set_xlabel("time [s]")
-    for ax in axes[:, 0]:
-        _shade_phases(ax, result)
-        ax.legend(loc="upper left", fontsize=7, ncols=4)
-        ax.grid(alpha=0.3)
+    _finish_time_axes(axes[:, 0], result)
     s = result.summary
     fig.suptitle(title or (
         f"max |q - q_d| = {s['max_link_tracking_error']:.2e} rad, "

@@ -151,14 +151,18 @@ def alpha_crossing(variation: ArrayLike, alpha: ArrayLike, level: float = 1.0) -
     return interpolate_crossing(variation, alpha, level)
 
 
-def interpolate_crossing(x: ArrayLike, y: ArrayLike, level: float) -> float | None:
-    """Return x where y (sorted by x) first passes from >= level to < level, linearly."""
+def _finite_sorted(x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """The finite (x, y) pairs, sorted by x (stable)."""
     xa = np.asarray(x, float)
     ya = np.asarray(y, float)
     ok = np.isfinite(xa) & np.isfinite(ya)
-    xa, ya = xa[ok], ya[ok]
-    order = np.argsort(xa, kind="stable")
-    xa, ya = xa[order], ya[order]
+    order = np.argsort(xa[ok], kind="stable")
+    return xa[ok][order], ya[ok][order]
+
+
+def interpolate_crossing(x: ArrayLike, y: ArrayLike, level: float) -> float | None:
+    """Return x where y (sorted by x) first passes from >= level to < level, linearly."""
+    xa, ya = _finite_sorted(x, y)
     for k in range(len(xa) - 1):
         if ya[k] >= level > ya[k + 1]:
             s = (ya[k] - level) / (ya[k] - ya[k + 1])
@@ -168,12 +172,7 @@ def interpolate_crossing(x: ArrayLike, y: ArrayLike, level: float) -> float | No
 
 def interpolate_at(x: ArrayLike, y: ArrayLike, x0: float) -> float | None:
     """Return y at x0 by linear interpolation over the finite points sorted by x (None outside)."""
-    xa = np.asarray(x, float)
-    ya = np.asarray(y, float)
-    ok = np.isfinite(xa) & np.isfinite(ya)
-    xa, ya = xa[ok], ya[ok]
-    order = np.argsort(xa, kind="stable")
-    xa, ya = xa[order], ya[order]
+    xa, ya = _finite_sorted(x, y)
     if len(xa) < 2 or not xa[0] <= x0 <= xa[-1]:
         return None
     return float(np.interp(x0, xa, ya))

@@ -252,7 +252,6 @@ class ScheduleState:
     index: int = 0
     switch_times: list[float] = field(default_factory=lambda: [0.0])
     xi_from: FloatArray | None = None
-    xi_now: FloatArray | None = None
     _phi: dict[int, FloatArray] = field(default_factory=dict)
     _steady: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
@@ -309,12 +308,12 @@ class ScheduleState:
         self._phi[self.index] = Y
         return Y
 
-    def trigger_amplitude(self, e: FloatArray, de: FloatArray, per_mode: bool = False) -> float:
+    def trigger_amplitude(self, e: FloatArray, de: FloatArray, t: float, per_mode: bool = False) -> float:
         """The amplitude an amplitude trigger compares with its target [rad].
 
         For an amplitude-triggered phase followed by a ramp, the amplitude the oscillation will
         have once the ramp into the next phase is over (:meth:`_ramp_transition`), so that the
-        sustain phase runs at the target; otherwise the current envelope. ``e = q_d - q*``.
+        sustain phase runs at the target; otherwise the envelope at xi(t). ``e = q_d - q*``.
         """
         p = self.phase
         w0 = 2.0 * np.pi / self.period
@@ -322,7 +321,7 @@ class ScheduleState:
         zero = np.zeros_like(e)
         last = self.index + 1 >= len(self.xis)
         if per_mode or p.until_amplitude is None or last or self.ramp == 0.0:
-            xi = 0.0 if per_mode else float(self.xi_now[0]) if self.xi_now is not None else 0.0
+            xi = 0.0 if per_mode else float(self.xi(t)[0][0])
             return float(np.max(envelope_amplitude(e, de, zero, lam0, xi)))
         Phi = self._ramp_transition()
         e2 = Phi[0, 0] * e + Phi[0, 1] * de
