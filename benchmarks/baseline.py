@@ -99,13 +99,8 @@ def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
         t = k * dt
         for s in range(m):
             g = rk4(gen_rhs, t + s * dt / m, g, dt / m)
-        e = g[0] - q_star
-        if hasattr(sched, "trigger_amplitude"):  # the core's (predictive) amplitude trigger
-            sched.xi_now = sched.xi((k + 1) * dt)[0]
-            amp = sched.trigger_amplitude(e, g[1], False)
-        else:
-            amp = float(np.max(np.sqrt(e * e + g[1] * g[1] / lam)))
-        sched.advance((k + 1) * dt, amp)
+        # the core's (predictive) amplitude trigger
+        sched.advance((k + 1) * dt, sched.trigger_amplitude(g[0] - q_star, g[1], (k + 1) * dt))
         nxt = desired(g, (k + 1) * dt)
         ff = 0.5 * (cur[2] + nxt[2])
         tau_m = -kp * (x[2] - cur[0]) - kd * (x[3] - cur[1]) + ff

@@ -1,12 +1,15 @@
 """Benchmarks W1 and W2 (not tests): print tables with medians, core count and date.
 
-W1: one paper-hw run, 20 s at 1 kHz closed loop: the batched engine with a batch of one,
-    the reference path (run_experiment) and the per-step loop of baseline.py.
-W2: a 36 x 36 sweep over [100, 800]^2 on paper-sim, 10 s per run at 1 kHz: the batched
-    engine on a subsample of the grid (``--stride``; 1 = the full grid) against the
-    baseline on a few grid points, per system-step; the peak memory of the batched run.
+W1: one paper-hw run, 20 s at 1 kHz closed loop: the reference path (run_experiment), the
+    batched engine with a batch of one, and the per-step loop of baseline.py.
+W2: the 36 x 36 sweep over [100, 800]^2 on paper-sim, 10 s per point at 1 kHz, through
+    ``run_sweep`` (the batched engine) in one process and over two worker processes,
+    against the baseline on a few random grid points, per system-step; then the peak
+    memory of the sweep.
 
-Usage: ``python benchmarks/run.py [--repeats 3] [--stride 3] [--threads 1 2]``.
+Every ratio divides two medians measured in the same run of this script.
+
+Usage: ``python benchmarks/run.py [--repeats 3] [--stride 1] [--workers 2] [--only w1|w2]``.
 OMP_WAIT_POLICY=passive is set before Pinocchio loads (see sea_pin.batch.DEFAULT_THREADS).
 """
 
@@ -17,6 +20,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 import argparse  # noqa: E402
+import concurrent.futures as cf  # noqa: E402
 import datetime  # noqa: E402
 import platform  # noqa: E402
 import resource  # noqa: E402
@@ -33,100 +37,103 @@ sys.path.insert(0, str(Path(__file__).parent))
 from baseline import run_baseline  # noqa: E402
 from sea_pin.batch import run_batch  # noqa: E402
 from sea_pin.experiment import Experiment, run_experiment  # noqa: E402
-from sea_pin.sweep import grid_substeps  # noqa: E402
+from sea_pin.sweep import grid_substeps, run_sweep  # noqa: E402
 
 
 def timed(fn, repeats):
-    times = []
+    """Median wall time of ``repeats`` calls, and the last call's result."""
+    times, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        fn()
+        out = fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), times
+    return statistics.median(times), out
 
 
-def w1(repeats, threads):
+def table(header, rows):
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("---" if i == 0 else "---:" for i in range(len(header))) + "|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+def w1(repeats):
     exp = Experiment(robot="paper-hw", duration=20.0, feedforward="average")
     k = np.array([list(exp.load_robot().params.stiffness)])
     steps = int(round(exp.duration * 1000))
-    rows = []
-    t_base, _ = timed(lambda: run_baseline(exp), repeats)
-    rows.append(("baseline per-step loop (baseline.py)", t_base))
-    t_ref, _ = timed(lambda: run_experiment(exp), repeats)
-    rows.append(("reference run_experiment", t_ref))
-    for nt in threads:
-        t_b, _ = timed(lambda nt=nt: run_batch(exp, k, num_threads=nt), repeats)
-        rows.append((f"batched engine, batch of 1, {nt} thread(s)", t_b))
+    results = [("baseline per-step loop (baseline.py)", timed(lambda: run_baseline(exp), repeats)[0]),
+               ("reference `run_experiment`", timed(lambda: run_experiment(exp), repeats)[0]),
+               ("batched engine, batch of one", timed(lambda: run_batch(exp, k), repeats)[0])]
+    base = results[0][1]
     print(f"\nW1: one paper-hw run, 20 s at 1 kHz ({steps} steps), median of {repeats}")
-    print(f"| {'method':<46} | {'time [s]':>9} | {'us/step':>8} | {'speed-up vs baseline':>20} |")
-    print(f"|{'-' * 48}|{'-' * 11}|{'-' * 10}|{'-' * 22}|")
-    for name, t in rows:
-        print(f"| {name:<46} | {t:9.2f} | {t / steps * 1e6:8.1f} | {t_base / t:19.2f}x |")
+    table(["method", "time [s]", "µs/step", "speed-up"],
+          [[name, f"{t:.2f}", f"{t / steps * 1e6:.1f}", f"{base / t:.2f}×"] for name, t in results])
 
 
-def w2(repeats, stride, threads, baseline_points, dtau, memory=True):
-    k = np.linspace(100.0, 800.0, 36)
-    sub = k[::stride]
-    grid = np.array([[a, b] for a in sub for b in sub])
+def w2(repeats, stride, workers, baseline_points):
+    k = np.linspace(100.0, 800.0, 36)[::stride]
     exp = Experiment(robot="paper-sim", duration=10.0, feedforward="average")
-    # as sea_pin.sweep.run_sweep does: one plant step for the whole 36 x 36 grid
-    full = np.array([[a, b] for a in k for b in k])
-    exp = exp.replace(substeps=grid_substeps(exp, full))
-    print(f"W2 plant substeps (finest of the grid): {exp.substeps}")
+    # as run_sweep does: one plant step for the whole 36 x 36 grid
+    full = np.linspace(100.0, 800.0, 36)
+    exp = exp.replace(substeps=grid_substeps(exp, [(a, b) for a in full for b in full]))
     steps = int(round(exp.duration * 1000))
+    points = k.size**2
+    print(f"\nW2: {k.size}x{k.size} sweep over [100, 800]^2 on paper-sim ({points} points), 10 s at "
+          f"1 kHz per point, {exp.substeps} plant substeps (the finest of the grid); baseline on "
+          f"{baseline_points} random grid points; sweeps: median of {repeats}")
     rng = np.random.default_rng(0)
-    pick = rng.choice(len(grid), size=baseline_points, replace=False)
     per_step = []
-    for idx in pick:
-        e = exp.replace(sea={"stiffness": list(grid[idx])})
+    for i, j in rng.integers(0, 36, size=(baseline_points, 2)):
+        e = exp.replace(sea={"stiffness": [float(full[i]), float(full[j])]})
         t0 = time.perf_counter()
         run_baseline(e)
         per_step.append((time.perf_counter() - t0) / steps)
     base = statistics.median(per_step)
-    print(f"\nW2: 36x36 sweep over [100, 800]^2 on paper-sim, 10 s at 1 kHz per point; "
-          f"batched engine on every {stride}. grid value ({len(grid)} of 1296 points), median "
-          f"of {repeats}; baseline on {baseline_points} random grid points")
-    print(f"| {'method':<40} | {'wall [s]':>9} | {'us/system-step':>14} | {'ratio':>8} |")
-    print(f"|{'-' * 42}|{'-' * 11}|{'-' * 16}|{'-' * 10}|")
-    print(f"| {'baseline per-step loop':<40} | {base * steps:9.2f} | {base * 1e6:14.2f} | "
-          f"{1.0:7.1f}x |")
+    rows = [["baseline per-step loop", f"{base * steps:.2f} / point", f"{base * 1e6:.1f}", "1.0×"]]
     statuses = None
-    for nt in threads:
-        t, _ = timed(lambda nt=nt: run_batch(exp, grid, num_threads=nt, dtau=dtau), repeats)
-        ps = t / (len(grid) * steps)
-        print(f"| {f'batched, {nt} thread(s), dtau={dtau}':<40} | {t:9.2f} | {ps * 1e6:14.2f} | "
-              f"{base / ps:7.1f}x |")
-    if not memory:
-        return
+
+    def sweep(executor=None):
+        batch = points if executor is None else -(-points // workers)
+        return run_sweep(exp, k, k, executor=executor, progress=False, batch_size=batch)
+
+    # one process; its peak traced memory is measured in a separate (untimed) run below
+    t1, res = timed(sweep, 1)
+    rows.append(["batched `run_sweep`, 1 process (1 run)", f"{t1:.1f}",
+                 f"{t1 / (points * steps) * 1e6:.2f}", f"{base * points * steps / t1:.1f}×"])
+    if workers > 1:
+        with cf.ProcessPoolExecutor(workers) as ex:
+            t2, res = timed(lambda: sweep(ex), repeats)
+        rows.append([f"batched `run_sweep`, {workers} worker processes", f"{t2:.1f}",
+                     f"{t2 / (points * steps) * 1e6:.2f}", f"{base * points * steps / t2:.1f}×"])
+    statuses = {s: int(np.sum(res.status == s)) for s in ("ok", "limit", "diverged", "failed")}
+    table(["method", "wall [s]", "µs/system-step", "ratio"], rows)
+    print(f"statuses {statuses}")
     tracemalloc.start()
-    recs = run_batch(exp, grid, num_threads=threads[0], dtau=dtau)
+    sweep()
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    statuses = {s: sum(r["status"] == s for r in recs) for s in ("ok", "limit", "diverged", "failed")}
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak traced memory of the batched run: {peak / 2**20:.1f} MiB "
-          f"(process max RSS {rss:.0f} MiB); statuses {statuses}")
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(f"peak memory of the {points}-point sweep in one process: {peak / 2**20:.1f} MiB traced "
+          f"(tracemalloc), process max RSS {rss:.0f} MiB; worker max RSS {child:.0f} MiB")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--stride", type=int, default=3, help="W2 grid subsample stride (1 = full)")
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--stride", type=int, default=1, help="W2 grid subsample stride (1 = full)")
+    ap.add_argument("--workers", type=int, default=2, help="W2 worker processes (0/1 = none)")
     ap.add_argument("--baseline-points", type=int, default=3)
     ap.add_argument("--only", choices=["w1", "w2"], default=None)
-    ap.add_argument("--no-memory", action="store_true", help="skip the tracemalloc run of W2")
-    ap.add_argument("--dtau", choices=["exact", "fd"], default="fd",
-                    help="d tau_d/dt in the batched engine (sea_pin.batch.DTAU_METHODS)")
     args = ap.parse_args()
     print(f"date {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, "
           f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
           f"load average {os.getloadavg()[0]:.2f}, OMP_WAIT_POLICY={os.environ['OMP_WAIT_POLICY']}")
     if args.only in (None, "w1"):
-        w1(args.repeats, args.threads)
+        w1(args.repeats)
     if args.only in (None, "w2"):
-        w2(args.repeats, args.stride, args.threads, args.baseline_points, args.dtau,
-           not args.no_memory)
+        w2(args.repeats, args.stride, args.workers, args.baseline_points)
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

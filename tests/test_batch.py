@@ -108,3 +108,41 @@ def test_six_joint_robot_with_gravity():
         ref = run_point_reference(base, k)[0]
         assert ref["status"] == "ok"
         _compare(rec, ref)
+
+
+@pytest.mark.parametrize("feedforward", ["average", "sample"])
+def test_batch_equals_reference_held_feedforward_and_step_transition(feedforward):
+    # the held feed-forward variants, and a schedule with step transitions (transition=0:
+    # the trigger then compares the envelope at the current xi, no ramp prediction)
+    schedule = DampingSchedule(_schedule().phases, transition=0.0)
+    base = Experiment(robot="paper-sim", duration=2.5, schedule=schedule, feedforward=feedforward)
+    ks = np.array([[400.0, 400.0], [250.0, 650.0]])
+    recs = run_batch(base, ks, num_threads=1)
+    for rec, k in zip(recs, ks, strict=True):
+        ref = run_point_reference(base, k)[0]
+        assert ref["status"] == "ok"
+        _compare(rec, ref)
+
+
+def test_results_do_not_depend_on_the_time_chunks(monkeypatch):
+    # the engine works in time chunks; chunks of 8 samples (boundaries inside the ramps and
+    # the window) give the same records, to the bit, as the default chunking
+    import sea_pin.batch as batch
+
+    base = Experiment(robot="paper-hw", duration=1.5,
+                      schedule=DampingSchedule.excite_sustain_stop(amplitude=0.1))
+    ks = np.array([[7.0, 2.4], [5.0, 3.0], [9.0, 1.5]])
+    ref = run_batch(base, ks, num_threads=1)
+    monkeypatch.setattr(batch, "CHUNK_SYSTEM_SAMPLES", 1)
+    small = run_batch(base, ks, num_threads=1)
+    for a, b in zip(small, ref, strict=True):
+        assert a["status"] == b["status"] == "ok"
+        assert a["phases"] == b["phases"]
+        for key in ("alpha", "beta", "eigenvalue_variation", "motor_energy", "max_amplitude",
+                    "max_link_tracking_error"):
+            assert a[key] == b[key], key
+        np.testing.assert_array_equal(a["final_state"], b["final_state"])
+    # and a point's record does not depend on the batch it runs in
+    alone = run_batch(base, ks[1:2], num_threads=1)[0]
+    assert {k: alone[k] for k in ("alpha", "beta", "final_state")} == \
+        {k: ref[1][k] for k in ("alpha", "beta", "final_state")}

@@ -5,12 +5,15 @@ import json
 import numpy as np
 import pytest
 
-from sea_pin import DampingSchedule, Experiment, ExperimentResult, run_experiment
+from sea_pin import DampingSchedule, Experiment, ExperimentResult, TrajectoryGenerator, run_experiment
 from sea_pin.errors import ConfigurationError
-from sea_pin.experiment import SUMMARY_KEYS
+from sea_pin.experiment import SUMMARY_KEYS, simulate_closed_loop
 from sea_pin.metrics import motion_embodiment, stiffness_embodiment, sustain_window
+from sea_pin.shaping import shape_robot
 
 STEP_HALVING_TOL = 1e-8  # rad: max |q_h(t) - q_{h/2}(t)| over a 10 s run
+#: Reference run vs the same run on the general generator path, relative to each signal.
+SAME_STEPS = 1e-10
 
 
 @pytest.fixture(scope="module")
@@ -160,3 +163,20 @@ def test_bad_experiment_values():
         Experiment(feedforward="magic")
     with pytest.raises(ConfigurationError, match="unknown keys"):
         Experiment.from_mapping({"robot": "paper-sim", "durations": 3})
+
+
+@pytest.mark.parametrize("feedforward", ["continuous", "average", "sample"])
+def test_run_agrees_with_the_general_generator_path(feedforward):
+    exp = Experiment(robot="paper-hw", duration=2.0, feedforward=feedforward)
+    run = run_experiment(exp)
+    robot = exp.load_robot()
+    gen = TrajectoryGenerator(robot, shape_robot(robot), exp.resolved_schedule(), exp.resolved_seed())
+    desired = gen.run(exp.duration, robot.params.dt, general=True)
+    assert [list(p) for p in desired.phase_spans] == run.summary["phases"]
+    substeps = run.summary["parameters"]["integrator"]["substeps"]
+    xs, taus = simulate_closed_loop(robot, desired, substeps, feedforward)
+    n = robot.n
+    for i, key in enumerate(("q", "dq", "theta", "dtheta")):
+        ref = xs[:, i * n : (i + 1) * n]
+        assert np.max(np.abs(getattr(run, key) - ref)) <= SAME_STEPS * np.max(np.abs(ref)), key
+    assert np.max(np.abs(run.tau_m - taus)) <= SAME_STEPS * np.max(np.abs(taus))

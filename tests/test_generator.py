@@ -1,13 +1,22 @@
 """Trajectory generator (eq. 16, 21) and damping schedule (SPEC §3-4)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
 from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.generator import DesiredTrajectory
+from sea_pin.motor_filter import MotorFilter
 from sea_pin.schedule import desired_amplitude, smoothstep5
 
 LOCKSTEP = 1e-9  # rad
+#: Linear vs general generator path, relative to each signal's largest magnitude. Both take
+#: the same RK4 steps; the general path carries q_d = q* + e, so with q* != 0 it rounds at
+#: ulp(q*) while e is still the tiny seed motion (a one-ulp change of its start moves it by
+#: ~1e-11 on paper-hw with q* = (0.3, -0.2)).
+SAME_STEPS = 1e-10
 
 
 @pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
@@ -170,3 +179,51 @@ def test_schedule_errors():
     sched = DampingSchedule((Phase("excite", -0.01, until_amplitude=5.0, max_duration=0.5), Phase("s", 0.0)))
     with pytest.raises(ConfigurationError, match="waited"):
         TrajectoryGenerator(robot, shape_robot(robot), sched).run(2.0, 1e-3)
+
+
+@pytest.mark.parametrize(
+    ("name", "sea", "schedule", "duration"),
+    [
+        ("paper-sim", None, DampingSchedule.excite_sustain_stop(amplitude=0.3), 3.0),
+        ("paper-hw", None, DampingSchedule.excite_sustain_stop(amplitude=0.15), 2.0),
+        ("paper-hw", {"q_star": [0.3, -0.2]}, DampingSchedule.excite_sustain_stop(amplitude=0.15), 2.0),
+        (
+            "paper-hw",
+            None,
+            DampingSchedule.excite_sustain_stop(amplitude=None, excite_duration=0.3, transition=0.0),
+            1.0,
+        ),
+        ("ur5", None, DampingSchedule.excite_sustain_stop(amplitude=0.02), 2.0),
+    ],
+)
+def test_linear_path_takes_the_general_paths_steps(name, sea, schedule, duration):
+    robot = load_robot(name)
+    if sea is not None:
+        robot = robot.replace(**sea)
+    gen = TrajectoryGenerator(robot, shape_robot(robot), schedule)
+    fast = gen.run(duration, robot.params.dt)
+    plain = gen.run(duration, robot.params.dt, general=True)
+    assert fast.phase_spans == plain.phase_spans
+    assert len(fast.phase_spans) >= 2  # a switch happened
+    for f in dataclasses.fields(DesiredTrajectory):
+        a, b = getattr(fast, f.name), getattr(plain, f.name)
+        if not isinstance(b, np.ndarray):
+            assert a == b, f.name
+            continue
+        assert a.shape == b.shape, f.name
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=f.name)
+        scale = max(float(np.nanmax(np.abs(b))), 1e-300)
+        assert np.nanmax(np.abs(a - b)) <= SAME_STEPS * scale, f.name
+
+
+def test_filter_integrate_matches_its_rk4_steps():
+    filt = MotorFilter(load_robot("paper-hw"))
+    rng = np.random.default_rng(3)
+    tau = rng.normal(size=(1000, 4, 2))
+    h = 0.5 / filt.rate  # the generator's largest step
+    delta = np.array([0.01, -0.02])
+    steps = []
+    for tau_s in tau:
+        delta = filt.rk4_step(delta, tau_s, h)
+        steps.append(delta)
+    np.testing.assert_allclose(filt.integrate(np.array([0.01, -0.02]), tau, h), steps, rtol=0, atol=1e-15)

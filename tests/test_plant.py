@@ -8,6 +8,8 @@ from sea_pin.experiment import Experiment, auto_substeps, run_experiment
 from sea_pin.shaping import shape_robot
 
 ENERGY_DRIFT = 1e-6  # relative, over 10 s at the default step (1 kHz, auto_substeps)
+#: advance_stages (precomputed affine maps) vs the plain RK4 formulas, relative to the state.
+SAME_STEPS = 1e-12
 
 
 @pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
@@ -75,3 +77,39 @@ def test_divergence_is_caught_at_its_step(tmp_path):
     assert f"t={err.time:.6g} s" in str(err)
     assert err.state.shape == (8,)
     assert not np.all(np.isfinite(err.state)) or np.max(np.abs(err.state)) >= 1e6
+
+
+@pytest.mark.parametrize("name", ["paper-sim", "paper-hw", "ur5"])
+def test_advance_stages_takes_plain_rk4_steps(name):
+    robot = load_robot(name)
+    plant = FlexibleJointPlant(robot)
+    n, substeps, dt = robot.n, 3, 1e-3
+    rng = np.random.default_rng(7)
+    x = np.concatenate((robot.q_star + 0.3 * rng.normal(size=n), rng.normal(size=n),
+                        robot.q_star + 0.3 * rng.normal(size=n), rng.normal(size=n)))
+    got, plain = x, x
+    h = dt / substeps
+    for k in range(20):
+        tau = rng.normal(size=(2 * substeps + 1, n))
+        got = plant.advance_stages(got, tau, dt, substeps, k * dt)
+        for s in range(substeps):  # the RK4 formulas, stage torques rows 2s, 2s+1 (twice), 2s+2
+            k1 = plant.derivative(plain, tau[2 * s])
+            k2 = plant.derivative(plain + 0.5 * h * k1, tau[2 * s + 1])
+            k3 = plant.derivative(plain + 0.5 * h * k2, tau[2 * s + 1])
+            k4 = plant.derivative(plain + h * k3, tau[2 * s + 2])
+            plain = plain + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    assert np.max(np.abs(got - plain)) <= SAME_STEPS * np.max(np.abs(plain))
+    held = rng.normal(size=n)
+    one = plant.advance(x, held, dt, 1, 0.0)
+    np.testing.assert_allclose(one, plant.rk4_step(x, held, dt), rtol=0, atol=SAME_STEPS * np.abs(x).max())
+
+
+def test_divergence_check_is_exact():
+    # entries below the bound whose squares sum beyond it pass; one entry at the bound fails
+    plant = FlexibleJointPlant(load_robot("paper-hw").replace(damping=[0.0, 0.0]))
+    big = np.full(8, 0.5e6)
+    assert np.all(np.isfinite(plant.advance(big, np.zeros(2), 1e-12, 1, 0.0)))
+    with pytest.raises(DivergenceError):
+        plant.advance(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.01e6]), np.zeros(2), 1e-12, 1, 0.0)
+    with pytest.raises(DivergenceError):
+        plant.advance(np.array([np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), np.zeros(2), 1e-3, 1, 0.0)

@@ -160,3 +160,23 @@ def test_one_joint_simulated_spectrum(one_joint):
     heavy = load_robot(one_joint, motor_inertia=[1e6])
     t, xs = FlexibleJointPlant(heavy).simulate_passive(np.array([0.1, 0.0, 0.0, 0.0]), 20.0, 1e-3, 4)
     assert fft_peak_hz(t, xs[:, 0]) == pytest.approx(np.sqrt(K / J) / (2 * np.pi), abs=df)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(2, 4), st.integers(0, 2**32 - 1), st.floats(-50.0, 50.0))
+def test_batched_first_eigenvalue_general_stiffness(n, seed, shift):
+    # the 2-joint closed form and the Cholesky path against scipy's generalised eigh, for
+    # coupled, possibly indefinite K (gravity makes K_eff indefinite) and one K per matrix
+    import scipy.linalg
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(8, n, n))
+    Ms = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(n)
+    C = rng.normal(size=(8, n, n))
+    Ks = C @ np.swapaxes(C, 1, 2) + shift * np.eye(n)
+    expected = [scipy.linalg.eigh(K, M, eigvals_only=True)[0] for K, M in zip(Ks, Ms, strict=True)]
+    scale = max(1.0, max(abs(e) for e in expected))
+    np.testing.assert_allclose(first_eigenvalue_batch(Ks, Ms), expected, rtol=1e-9,
+                               atol=1e-11 * scale)
+    np.testing.assert_allclose(first_eigenvalue_batch(Ks[0], Ms)[0], expected[0], rtol=1e-9,
+                               atol=1e-11 * scale)

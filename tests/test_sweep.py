@@ -7,6 +7,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sea_pin import sweep as sweep_mod
 from sea_pin.errors import ConfigurationError, ParameterError
@@ -198,3 +200,17 @@ def test_cli_hooks(tmp_path, capsys):
     bad = parser.parse_args(["--k1", "400", "--k2", "1:2:2", "--out", str(tmp_path)])
     with pytest.raises(ParameterError, match="--k1='400'"):
         sweep_mod.run(bad)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 20000), st.integers(1, 16))
+def test_balanced_batch_size_splits_the_grid_evenly(points, workers):
+    from sea_pin.sweep import balanced_batch_size
+
+    size = balanced_batch_size(points, workers)
+    batches = -(-points // size)
+    rounds = -(-points // (workers * 512))
+    assert 1 <= size <= 512
+    # at most `rounds` batches per worker, and the batches are as large as they need to be
+    assert batches <= workers * rounds
+    assert size <= -(-points // (workers * rounds))

@@ -1,21 +1,35 @@
 """Batched engine: many independent runs (grid points) advanced together.
 
-Same numerics as the reference path (:func:`sea_pin.experiment.run_experiment`):
-generator RK4 with the same substeps rule (h K/D <= 0.5), amplitude trigger at step
+Same numerics as the reference path (:func:`sea_pin.experiment.run_experiment`): the
+generator's RK4 with the same substeps rule (h K/D <= 0.5), the amplitude trigger at step
 boundaries, the PD controller with zero-order hold plus the feed-forward ("continuous",
 "average" or "sample") at the RK4 stage times as in
 :func:`sea_pin.experiment.feedforward_stages`, and the RK4 plant with the same substeps.
-The systems share one Pinocchio model (only K differs); K, D, B, lambda0 and the schedule state are
-per-system arrays of shape (B,) or (n, B). Pinocchio's ``abaInParallel`` and
-``rneaInParallel`` evaluate the rigid-body terms for the whole batch
-(M(q) x = rnea(q, 0, x) - g(q)); the rest is numpy vectorised over the batch.
+The systems share one Pinocchio model (only K differs); K, D, B, lambda0 and the schedule
+state are per-system arrays of shape (B,) or (n, B).
 
-Only per-point summaries are kept (memory grows with the batch, not with
-batch x steps); time series only with ``keep_trajectories=True``.
+The work is organised in time chunks of a few dozen to a thousand samples, so that every
+rigid-body term except the plant's comes from a few large Pinocchio calls:
 
-Supported: equal xi over modes and D > 0 on every joint. Per-mode xi and D = 0
-joints need the reference engine (``engine="reference"``; :func:`sea_pin.sweep.run_sweep`
-falls back automatically).
+1. *Link generator*, step by step, numpy over the batch. With equal xi the desired link
+   motion obeys q_dd = -2 xi w0 q_d' - lambda0 (q_d - q*) (eq. 16 with K_d = lambda0 M,
+   D_d = 2 xi w0 M), which does not involve the filter state, so its RK4 stages need no
+   Pinocchio call. The amplitude trigger and the phase switches are vectorised too.
+2. *Filter and feed-forward*, for the whole chunk: tau_d at every generator RK4 stage and
+   the finite-difference stencil of d tau_d/dt from one ``rneaInParallel`` call; then the
+   filter's RK4 (D delta' + K delta = tau_d, the same stage formulas) step by step.
+3. *Plant*, step by step: ``abaInParallel`` at every RK4 stage (M(q) x = rnea(q, 0, x) - g(q)
+   is used for the mass matrices only).
+4. *Metrics* over the chunk: alpha, beta, the eigenvalue variation (mass matrices of the
+   window samples from one batched RNEA), tracking errors, energy, limits.
+
+Only per-point summaries are kept (memory grows with the batch, not with batch x steps;
+a chunk holds about :data:`CHUNK_SYSTEM_SAMPLES` system-samples); time series only with
+``keep_trajectories=True``.
+
+Supported: equal xi over modes and D > 0 on every joint. Per-mode xi and D = 0 joints need
+the reference engine (``engine="reference"``; :func:`sea_pin.sweep.run_sweep` falls back
+automatically).
 """
 
 from __future__ import annotations
@@ -32,15 +46,13 @@ from .errors import ConfigurationError, ParameterError, SeaPinError
 from .experiment import Experiment, auto_substeps
 from .model import SeaRobot
 from .plant import DIVERGENCE_BOUND
-from .schedule import DampingSchedule, ScheduleState
+from .schedule import DampingSchedule, ScheduleState, ramp_transition
 from .shaping import first_eigenvalue_batch, motor_loop_margin, shape_robot
 
 #: Pinocchio threads used by default. One: on the 2-core target machine two OpenMP threads
-#: made W2 slower, 52.5 vs 30.1 us per system-step with OMP_WAIT_POLICY=passive (and ~10x
-#: slower ABA with the default spin-waiting while other jobs ran), because one
-#: abaInParallel call covers only ~30-70 systems (~30 us of work) per fork/join. Use both
-#: cores through processes instead: ``run_sweep(..., executor=ProcessPoolExecutor(2))``
-#: (CLI ``--workers 2``).
+#: made W2 slower (fork/join per call, spin-waiting while other jobs run). Use both cores
+#: through processes instead: ``run_sweep(..., executor=ProcessPoolExecutor(2))`` (CLI
+#: ``--workers 2``).
 DEFAULT_THREADS = 1
 
 #: Step of the "fd" d tau_d/dt along the line, as the largest joint motion s |dq| [rad].
@@ -49,10 +61,16 @@ FD_STEP = 3e-3
 #: Batches smaller than this run Pinocchio on one thread.
 SMALL_BATCH = 32
 
+#: System-samples per time chunk (chunk length = this / batch size, within 8..1000 samples).
+CHUNK_SYSTEM_SAMPLES = 32768
+
 #: How d tau_d/dt is evaluated: "exact" = computeRNEADerivatives per system (the reference
 #: formula); "fd" = 6th-order central difference of batched RNEA along the line
 #: (q + s dq, dq + s ddq, ddq + s dddq) with s |dq| = FD_STEP; agrees with "exact" to ~1e-13.
 DTAU_METHODS = ("exact", "fd")
+
+#: Offsets of the "fd" stencil (in steps s).
+_FD_OFFSETS = (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0)
 
 _POOLS: dict[int, tuple[Any, pin.ModelPool, int]] = {}
 
@@ -89,11 +107,13 @@ def batch_supported(base: Experiment, robot: SeaRobot) -> str | None:
 
 
 class _Schedule:
-    """xi(t) of many equal-xi :class:`sea_pin.schedule.ScheduleState` objects at once.
+    """Many equal-xi :class:`sea_pin.schedule.ScheduleState` objects at once.
 
-    The phase logic (amplitude trigger, switches, errors) stays in one ScheduleState per
-    system, called at step boundaries; this class evaluates xi and dxi/dt for the whole batch
-    at the integration stages, with the same formulas, and is synced after each switch.
+    xi(t), dxi/dt, the trigger amplitude and the end conditions of
+    :meth:`ScheduleState.advance` are evaluated for the whole batch with the same
+    elementwise formulas; the rare switches themselves go through each system's own
+    ScheduleState (which stays the authority on phases) and are copied back with
+    :meth:`sync`.
     """
 
     def __init__(self, schedule: DampingSchedule, n: int, lambda0: FloatArray) -> None:
@@ -104,28 +124,80 @@ class _Schedule:
         self.period = 2.0 * np.pi / np.sqrt(lambda0)
         self.ramp = (self.period / 4.0 if schedule.transition is None
                      else np.full(b, float(schedule.transition)))
+        # ScheduleState.trigger_amplitude's w0 and lambda0 (from the period)
+        self.w0 = 2.0 * np.pi / self.period
+        self.lam0 = self.w0 * self.w0
         self.index = np.zeros(b, dtype=np.int64)
         self.switch = np.zeros(b)
         self.has_from = np.zeros(b, dtype=bool)
         self.xi_from = np.zeros(b)
+        self._phi: dict[int, FloatArray] = {}
 
     def xi(self, t: float) -> tuple[FloatArray, FloatArray]:
         """Damping ratio and its rate per system at time t (formulas of ScheduleState.xi)."""
         target = self.xis[self.index]
-        ramped = self.has_from & (self.ramp != 0.0)
+        ramped = self.has_from & (self.ramp != 0.0) & (t < self.switch + self.ramp)
         if not ramped.any():
             return target, np.zeros_like(target)
         ramp = np.where(ramped, self.ramp, 1.0)
-        s = (t - self.switch) / ramp
+        s = np.clip((t - self.switch) / ramp, 0.0, 1.0)
         s2 = s * s
-        val = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
-        ds = 30.0 * s2 * (1.0 - s) ** 2
-        val = np.where(s <= 0.0, 0.0, np.where(s >= 1.0, 1.0, val))
-        ds = np.where((s <= 0.0) | (s >= 1.0), 0.0, ds)
+        val = np.where(s <= 0.0, 0.0, s2 * s * (10.0 - 15.0 * s + 6.0 * s2))
+        ds = np.where(s <= 0.0, 0.0, 30.0 * s2 * (1.0 - s) ** 2)
         diff = target - self.xi_from
-        xi = np.where(ramped, self.xi_from + val * diff, target)
-        dxi = np.where(ramped, ds / ramp * diff, 0.0)
-        return xi, dxi
+        return (np.where(ramped, self.xi_from + val * diff, target),
+                np.where(ramped, ds / ramp * diff, 0.0))
+
+    def _transition(self, p: int) -> FloatArray:
+        """Phi (B, 2, 2) of the ramp from phase p into p + 1 (ScheduleState._ramp_transition)."""
+        if p not in self._phi:
+            self._phi[p] = ramp_transition(float(self.xis[p]), float(self.xis[p + 1]), self.w0,
+                                           self.ramp)
+        return self._phi[p]
+
+    def step_boundary(self, t: float, e: FloatArray, de: FloatArray, alive: np.ndarray
+                      ) -> tuple[np.ndarray, FloatArray]:
+        """Systems whose phase may end at step boundary t, and their trigger amplitudes.
+
+        Mirrors :meth:`ScheduleState.trigger_amplitude` (equal xi) and the end conditions of
+        :meth:`ScheduleState.advance` (including the max_duration give-up), elementwise.
+        ``e = q_d - q*`` and ``de`` have shape (n, B). Returns the candidate mask and the
+        amplitudes (NaN where no trigger is armed).
+        """
+        nph = len(self.phases)
+        amp = np.full(self.index.shape, np.nan)
+        cand = np.zeros(self.index.shape, dtype=bool)
+        elapsed = t - self.switch
+        tol = 1e-9 * max(1.0, abs(t))
+        for p in np.unique(self.index[alive & (self.index + 1 < nph)]).tolist():
+            sel = alive & (self.index == p)
+            ph = self.phases[p]
+            if ph.duration is not None:
+                cand |= sel & (elapsed >= ph.duration - tol)
+            elif ph.periods is not None:
+                cand |= sel & (elapsed >= ph.periods * self.period - tol)
+            elif ph.until_amplitude is not None:
+                armed = sel & (elapsed >= self.ramp - tol)
+                if not armed.any():
+                    continue
+                idx = np.flatnonzero(armed)
+                ee, dd = e[:, idx], de[:, idx]
+                lam0 = self.lam0[idx]
+                if self.schedule.transition == 0.0:
+                    xi = self.xi(t)[0][idx]
+                else:
+                    Phi = self._transition(p)[idx]
+                    ee, dd = (Phi[:, 0, 0] * ee + Phi[:, 0, 1] * dd,
+                              Phi[:, 1, 0] * ee + Phi[:, 1, 1] * dd)
+                    xi = np.full(idx.shape, float(self.xis[p + 1]))
+                a = np.max(_envelope(ee, dd, lam0, xi), axis=0)
+                amp[idx] = a
+                growing = float(self.xis[p]) < 0
+                done = a >= ph.until_amplitude if growing else a <= ph.until_amplitude
+                if ph.max_duration is not None:
+                    done |= elapsed[idx] > ph.max_duration
+                cand[idx[done]] = True
+        return cand, amp
 
     def sync(self, b: int, state: ScheduleState) -> None:
         """Copy system b's phase state from its (scalar) :class:`ScheduleState` after a switch."""
@@ -134,6 +206,16 @@ class _Schedule:
         self.has_from[b] = state.xi_from is not None
         if state.xi_from is not None:
             self.xi_from[b] = float(np.asarray(state.xi_from)[0])
+
+
+def _envelope(e: FloatArray, de: FloatArray, lam0: FloatArray, xi: FloatArray) -> FloatArray:
+    """:func:`sea_pin.schedule.envelope_amplitude` with one lambda0 and xi per system (column)."""
+    plain = np.sqrt(e * e + de * de / lam0)
+    use = (xi != 0.0) & (np.abs(xi) < 1.0)
+    x = np.where(use, xi, 0.0)
+    w0 = np.sqrt(lam0)
+    z = (de + x * w0 * e) / (w0 * np.sqrt(1.0 - x * x))
+    return np.where(use, np.sqrt(e * e + z * z), plain)
 
 
 def _sustain_end(phase: Any, is_last: bool, t_s: float, period: float, dt: float,
@@ -181,7 +263,7 @@ def run_batch(
         dtau: How d tau_d/dt is evaluated (:data:`DTAU_METHODS`): "fd" (default, batched;
             alpha, beta and final states agree with the reference to ~1e-13 relative) or
             "exact" (the reference's computeRNEADerivatives, one Python call per system and
-            sample: about 2x slower on W2).
+            sample).
 
     Returns:
         One record per row, as :func:`sea_pin.sweep.run_stiffness_batch`.
@@ -203,6 +285,8 @@ def run_batch(
     ks = np.array(stiffness_list, dtype=float)
     if ks.ndim != 2 or ks.shape[1] != robot.n:
         raise ParameterError(f"stiffness_list has shape {ks.shape}, expected (m, {robot.n})")
+    from .sweep import failed_point
+
     records: list[dict[str, Any] | None] = [None] * len(ks)
     robots: list[SeaRobot | None] = []
     groups: dict[tuple[int, int], list[int]] = {}
@@ -210,372 +294,524 @@ def run_batch(
     for b, k in enumerate(ks):
         try:
             rb = robot.with_stiffness(k)
+            rate = float(np.max(rb.params.stiffness / rb.params.damping))
+            m = max(1, math.ceil(dt * rate / 0.5 - 1e-12))
+            substeps = (auto_substeps(rb, shape_robot(rb, mode=base.mode)) if base.substeps is None
+                        else int(base.substeps))
         except SeaPinError as exc:
-            from .sweep import failed_point
-
             records[b] = failed_point(k, exc)
             robots.append(None)
             continue
         robots.append(rb)
-        rate = float(np.max(rb.params.stiffness / rb.params.damping))
-        m = max(1, math.ceil(dt * rate / 0.5 - 1e-12))
-        if base.substeps is None:
-            try:
-                substeps = auto_substeps(rb, shape_robot(rb, mode=base.mode))
-            except SeaPinError as exc:
-                from .sweep import failed_point
-
-                records[b] = failed_point(k, exc)
-                robots[b] = None
-                continue
-        else:
-            substeps = int(base.substeps)
         groups.setdefault((m, substeps), []).append(b)
     for (m, substeps), idx in sorted(groups.items()):
         members = [rb for rb in (robots[b] for b in idx) if rb is not None]
-        out = _run_group(base, robot, members, m, substeps, threads, keep_trajectories, dtau)
+        out = _Group(base, robot, members, m, substeps, threads, keep_trajectories, dtau).run()
         for b, rec in zip(idx, out, strict=True):
             records[b] = rec
     return records  # type: ignore[return-value]
 
 
-def _run_group(base: Experiment, robot: SeaRobot, robots: list[SeaRobot], m: int,
-               substeps: int, threads: int, keep: bool, dtau_method: str) -> list[dict[str, Any]]:
+class _Group:
     """All systems with m generator substeps and ``substeps`` plant substeps per sample."""
-    from .sweep import failed_point
 
-    model = robot.model
-    nb = len(robots)
-    # below a few dozen systems the OpenMP fork/join costs more than it saves (W1: a batch
-    # of one ran 2x slower on two threads)
-    threads = threads if nb >= SMALL_BATCH else 1
-    pool = model_pool(model, threads)
-    data = model.createData()
-    n = robot.n
-    p0 = robot.params
-    dt = p0.dt
-    schedule = base.resolved_schedule()
-    records: list[dict[str, Any] | None] = [None] * nb
-    alive = np.ones(nb, dtype=bool)
+    def __init__(self, base: Experiment, robot: SeaRobot, robots: list[SeaRobot], m: int,
+                 substeps: int, threads: int, keep: bool, dtau_method: str) -> None:
+        self.base, self.robot, self.robots = base, robot, robots
+        self.model = model = robot.model
+        self.nb = nb = len(robots)
+        # below a few dozen systems the OpenMP fork/join costs more than it saves
+        self.threads = threads if nb >= SMALL_BATCH else 1
+        self.pool = model_pool(model, self.threads)
+        self.data = model.createData()
+        self.n = n = robot.n
+        self.m, self.substeps, self.keep, self.dtau_method = m, substeps, keep, dtau_method
+        self.dt = dt = robot.params.dt
+        self.schedule = schedule = base.resolved_schedule()
+        self.records: list[dict[str, Any] | None] = [None] * nb
+        self.alive = np.ones(nb, dtype=bool)
+        self.lam = np.empty(nb)
+        self.states: list[ScheduleState] = []
+        v0 = np.zeros((n, nb))
+        self.K_eff = np.empty((nb, n, n))
+        self.margins = np.empty(nb)
+        seed = base.resolved_seed()
+        pending: list[tuple[int, SeaPinError]] = []
+        for b, rb in enumerate(robots):
+            sh = shape_robot(rb, mode=base.mode)
+            self.lam[b] = sh.lambda0
+            self.K_eff[b] = sh.K_eff
+            self.margins[b] = float(np.min(motor_loop_margin(
+                rb.params.kp, rb.params.motor_inertia, float(sh.eigenvalues[-1]))))
+            self.states.append(schedule.start(n, sh.lambda0))
+            try:
+                v0[:, b] = seed.velocity(sh)
+            except SeaPinError as exc:
+                pending.append((b, exc))
+        for b, err in pending:
+            self.fail(b, err)
 
-    def fail(b: int, exc: SeaPinError) -> None:
-        if alive[b]:
-            records[b] = failed_point(robots[b].params.stiffness, exc, lam[b])
-            alive[b] = False
+        def stack(name: str) -> FloatArray:
+            return np.stack([np.asarray(getattr(rb.params, name), float) for rb in robots], axis=1)
 
-    # ---------------------------------------------------------------- per-system setup
-    lam = np.empty(nb)
-    states: list[ScheduleState] = []
-    v0 = np.empty((n, nb))
-    K_eff = np.empty((nb, n, n))
-    margins = np.empty(nb)
-    for b, rb in enumerate(robots):
-        sh = shape_robot(rb, mode=base.mode)
-        lam[b] = sh.lambda0
-        K_eff[b] = sh.K_eff
-        margins[b] = float(np.min(motor_loop_margin(rb.params.kp, rb.params.motor_inertia,
-                                                    float(sh.eigenvalues[-1]))))
-        states.append(schedule.start(n, sh.lambda0))
-        try:
-            v0[:, b] = base.resolved_seed().velocity(sh)
-        except SeaPinError as exc:
-            v0[:, b] = 0.0
-            fail(b, exc)
-    K = np.stack([rb.params.stiffness for rb in robots], axis=1)
-    D = np.stack([rb.params.damping for rb in robots], axis=1)
-    Bm = np.stack([rb.params.motor_inertia for rb in robots], axis=1)
-    kp = np.stack([rb.params.kp for rb in robots], axis=1)
-    kd = np.stack([np.asarray(rb.params.kd) for rb in robots], axis=1)
-    q_star = np.array(robot.q_star)[:, None]
-    w = np.sqrt(lam)
-    sched = _Schedule(schedule, n, lam)
-    steps = int(round(base.duration / dt))
-    T = steps + 1
-    t_end = steps * dt
-    t_last = (T - 1) * dt
-    h_gen = dt / m
-    h_pl = dt / substeps
-    names = [p.name for p in schedule.phases]
-    sustain_k = names.index("sustain") if "sustain" in names else None
-    Kfro = np.sqrt(np.sum(K * K, axis=0))
-    lo = np.asarray(model.lowerPositionLimit, float)[:, None]
-    hi = np.asarray(model.upperPositionLimit, float)[:, None]
-    defl_lim = np.stack([rb.params.deflection_limit for rb in robots], axis=1)
-    torque_lim = np.stack([rb.params.torque_limit for rb in robots], axis=1)
-    buf = np.empty((n, nb), order="F")
+        self.K, self.D, self.Bm = stack("stiffness"), stack("damping"), stack("motor_inertia")
+        self.kp, self.kd = stack("kp"), stack("kd")
+        self.defl_lim, self.torque_lim = stack("deflection_limit"), stack("torque_limit")
+        self.q_star = np.array(robot.q_star)[:, None]
+        self.w = np.sqrt(self.lam)
+        self.sched = _Schedule(schedule, n, self.lam)
+        steps = int(round(base.duration / dt))
+        self.T = steps + 1
+        self.t_end = steps * dt
+        names = [p.name for p in schedule.phases]
+        self.names = names
+        self.sustain_k = names.index("sustain") if "sustain" in names else None
+        self.lo = np.asarray(model.lowerPositionLimit, float)[:, None]
+        self.hi = np.asarray(model.upperPositionLimit, float)[:, None]
+        self.chunk = int(np.clip(CHUNK_SYSTEM_SAMPLES // max(nb, 1), 8, 1000))
+        self.buf = np.empty((n, nb), order="F")
+        # generator state at the latest sample
+        self.q = np.repeat(self.q_star, nb, axis=1)
+        self.dq = v0
+        xi0, _ = self.sched.xi(0.0)
+        self.delta = self.rnea(self.q, self.dq, self.accel(self.q, self.dq, xi0)) / self.K
+        self.k_gen = 0
+        # accumulators
+        self.win = np.full((nb, 2), np.nan)
+        self.win_known = np.zeros(nb, dtype=bool)
+        if self.sustain_k is None:
+            for b in range(nb):
+                self.win[b] = _window(0.0, self.t_end, 0.0, self.states[b].period, self.t_end)
+            self.win_known[:] = True
+        self.acc = {k: np.zeros(nb) for k in ("num_a", "den_a", "num_b", "energy", "energy_abs")}
+        self.win_first = np.full(nb, np.nan)
+        self.win_lastt = np.full(nb, np.nan)
+        self.win_count = np.zeros(nb, dtype=np.int64)
+        self.eig_max = np.zeros(nb)
+        self.max_link = np.zeros(nb)
+        self.max_motor = np.zeros(nb)
+        self.max_amp = np.zeros(nb)
+        self.lim_max = {k: np.full((n, nb), -np.inf)
+                        for k in ("spring_deflection", "motor_torque", "joint_range")}
+        self.lim_first = {k: np.full(nb, np.nan) for k in self.lim_max}
+        # the last sample of the previous chunk, for the trapezoidal integrals
+        self.carry: dict[str, Any] | None = None
+        self.traj: dict[str, list[FloatArray]] = {k: [] for k in ("q", "dq", "theta", "dtheta",
+                                                                  "tau_m")}
 
-    def rnea(q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
-        pin.rneaInParallel(threads, pool, q, v, a, buf)
-        return buf.copy()
+    # ------------------------------------------------------------------ helpers
+    def fail(self, b: int, exc: SeaPinError) -> None:
+        """Mark system b failed with ``exc`` (the first failure wins)."""
+        if self.alive[b]:
+            from .sweep import failed_point
 
-    def aba(q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
-        pin.abaInParallel(threads, pool, q, v, tau, buf)
-        return buf.copy()
+            self.records[b] = failed_point(self.robots[b].params.stiffness, exc, self.lam[b])
+            self.alive[b] = False
 
-    def mass(q: FloatArray) -> FloatArray:
-        """M(q) per system, (B', n, n), from M x = rnea(q, 0, x) - g(q)."""
-        nq = q.shape[1]
-        z = np.zeros((n, nq))
-        out = np.empty((n, nq), order="F")
-        pin.rneaInParallel(threads, pool, q, z, z, out)
-        g = out.copy()
-        M = np.empty((nq, n, n))
+    def rnea(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+        """RNEA over (n, ...) arrays (any trailing shape) with one ``rneaInParallel`` call."""
+        q, v, a = np.broadcast_arrays(q, v, a)
+        shape = q.shape
+        cols = int(np.prod(shape[1:]))
+        out = np.empty((self.n, cols), order="F")
+        pin.rneaInParallel(self.threads, self.pool, q.reshape(self.n, cols),
+                           v.reshape(self.n, cols), a.reshape(self.n, cols), out)
+        return np.ascontiguousarray(out).reshape(shape)
+
+    def mass(self, q: FloatArray) -> FloatArray:
+        """M(q) for columns of q (n, N), shape (N, n, n), from M x = rnea(q, 0, x) - g(q)."""
+        n, N = q.shape
+        Q = np.repeat(q[:, None, :], n + 1, axis=1)
+        A = np.zeros((n, n + 1, N))
         for i in range(n):
-            e = np.zeros((n, nq))
-            e[i] = 1.0
-            pin.rneaInParallel(threads, pool, q, z, e, out)
-            M[:, :, i] = (out - g).T
+            A[i, i + 1] = 1.0
+        out = self.rnea(Q, np.zeros_like(Q), A)
+        M = np.transpose(out[:, 1:, :] - out[:, :1, :], (2, 0, 1))  # (N, row, column)
         return 0.5 * (M + np.swapaxes(M, 1, 2))
 
-    # ---------------------------------------------------------------- generator
-    def accel(q: FloatArray, dq: FloatArray, xi: FloatArray) -> FloatArray:
-        return -2.0 * xi * w * dq - lam * (q - q_star)
+    def accel(self, q: FloatArray, dq: FloatArray, xi: FloatArray) -> FloatArray:
+        """q_dd of eq. (16) with equal xi: -2 xi w0 dq - lambda0 (q - q*)."""
+        q_star = self.q_star if q.ndim == 2 else self.q_star[:, None]
+        return -2.0 * xi * self.w * dq - self.lam * (q - q_star)
 
-    def rhs(t: float, q: FloatArray, dq: FloatArray, delta: FloatArray
-            ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        xi, _ = sched.xi(t)
-        ddq = accel(q, dq, xi)
-        tau = rnea(q, dq, ddq)
-        return dq, ddq, (tau - K * delta) / D
+    # ------------------------------------------------------------------ driver
+    def run(self) -> list[dict[str, Any]]:
+        """Run every chunk, then build the records."""
+        T, C = self.T, self.chunk
+        # desired signals of the samples k0 - 1 .. (rolling): start with sample 0
+        xi0, dxi0 = self.sched.xi(0.0)
+        des = self._desired_samples(self.q[:, None], self.dq[:, None], self.delta[:, None],
+                                    xi0[None], dxi0[None])
+        self.des = {k: np.concatenate([v[:, :1], v], axis=1) if v.ndim == 3 else
+                    np.concatenate([v[:1], v]) for k, v in des.items()}
+        x = np.stack([self.q, self.dq, self.des["theta_d"][:, 1], self.des["dtheta_d"][:, 1]])
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for k0 in range(0, T, C):
+                k1 = min(k0 + C, T)
+                g = min(k1, T - 1) - k0
+                if g > 0:
+                    new = self._generate(k0, g)
+                    self.des = {k: np.concatenate([v[:, -2:], new[k]], axis=1) if v.ndim == 3
+                                else np.concatenate([v[-2:], new[k]]) for k, v in self.des.items()}
+                else:
+                    self.des = {k: v[:, -2:] if v.ndim == 3 else v[-2:] for k, v in self.des.items()}
+                x = self._plant_and_metrics(k0, k1, x)
+        return self._records(x)
 
-    def gen_step(t: float, h: float, q: FloatArray, dq: FloatArray, delta: FloatArray
-                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        k1 = rhs(t, q, dq, delta)
-        k2 = rhs(t + 0.5 * h, q + 0.5 * h * k1[0], dq + 0.5 * h * k1[1], delta + 0.5 * h * k1[2])
-        k3 = rhs(t + 0.5 * h, q + 0.5 * h * k2[0], dq + 0.5 * h * k2[1], delta + 0.5 * h * k2[2])
-        k4 = rhs(t + h, q + h * k3[0], dq + h * k3[1], delta + h * k3[2])
-        s = h / 6.0
-        return (q + s * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-                dq + s * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
-                delta + s * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]))
+    # ------------------------------------------------------------------ generator
+    def _generate(self, k0: int, G: int) -> dict[str, FloatArray]:
+        """Advance the generator by G steps from sample k0; desired signals of k0+1 .. k0+G."""
+        n, nb, m, dt = self.n, self.nb, self.m, self.dt
+        h = dt / m
+        hs = h / 6.0
+        sched, alive = self.sched, self.alive
+        SQ = np.empty((n, G, m, 4, nb))
+        SV = np.empty_like(SQ)
+        SA = np.empty_like(SQ)
+        Qs = np.empty((n, G, nb))
+        Vs = np.empty_like(Qs)
+        XI = np.empty((G, nb))
+        DXI = np.empty_like(XI)
+        dead_after: dict[int, np.ndarray] = {}
+        q, dq = self.q, self.dq
+        for c in range(G):
+            t = (k0 + c) * dt
+            for s in range(m):
+                ts = t + s * h
+                xa = sched.xi(ts)[0]
+                xb = sched.xi(ts + 0.5 * h)[0]
+                xc = sched.xi(ts + h)[0]
+                a1 = self.accel(q, dq, xa)
+                q2 = q + 0.5 * h * dq
+                v2 = dq + 0.5 * h * a1
+                a2 = self.accel(q2, v2, xb)
+                q3 = q + 0.5 * h * v2
+                v3 = dq + 0.5 * h * a2
+                a3 = self.accel(q3, v3, xb)
+                q4 = q + h * v3
+                v4 = dq + h * a3
+                a4 = self.accel(q4, v4, xc)
+                SQ[:, c, s, 0], SQ[:, c, s, 1], SQ[:, c, s, 2], SQ[:, c, s, 3] = q, q2, q3, q4
+                SV[:, c, s, 0], SV[:, c, s, 1], SV[:, c, s, 2], SV[:, c, s, 3] = dq, v2, v3, v4
+                SA[:, c, s, 0], SA[:, c, s, 1], SA[:, c, s, 2], SA[:, c, s, 3] = a1, a2, a3, a4
+                q = q + hs * (dq + 2 * v2 + 2 * v3 + v4)
+                dq = dq + hs * (a1 + 2 * a2 + 2 * a3 + a4)
+            t_n = (k0 + c + 1) * dt
+            bad = alive & ~(np.all(np.isfinite(q), axis=0) & np.all(np.isfinite(dq), axis=0))
+            for b in np.flatnonzero(bad).tolist():
+                self.fail(b, ConfigurationError(
+                    f"the trajectory generator diverged at t={t_n:.4g} s (q_d={q[:, b].tolist()}); "
+                    "reduce |xi| or the amplitude target"))
+            cand, amp = sched.step_boundary(t_n, q - self.q_star, dq, alive)
+            for b in np.flatnonzero(cand).tolist():
+                st = self.states[b]
+                try:
+                    if st.advance(t_n, float(amp[b])):
+                        sched.sync(b, st)
+                        self._entered(b, k0 + c + 1)
+                except SeaPinError as exc:
+                    self.fail(b, exc)
+            if not alive.all():
+                # park dead systems at rest so that they stay finite (results are discarded)
+                q = np.where(alive, q, self.q_star)
+                dq = np.where(alive, dq, 0.0)
+                dead_after[c] = ~alive.copy()
+            Qs[:, c], Vs[:, c] = q, dq
+            XI[c], DXI[c] = sched.xi(t_n)
+        self.q, self.dq = q, dq
+        # tau_d at every stage, and the extra points of the last sample, in one RNEA call
+        Dl, TAU = self._filter(SQ, SV, SA, dead_after, h, hs)
+        # tau_d at sample k0+c+1 is the first stage of step c+1 (same state, xi and q_dd)
+        return self._desired_samples(Qs, Vs, Dl, XI, DXI, TAU[:, 1:, 0, 0])
 
-    def torque_rate(q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray
-                    ) -> tuple[FloatArray, FloatArray]:
-        tau = rnea(q, dq, ddq)
-        dtau = np.empty((n, nb))
-        if dtau_method == "exact":
-            for b in range(nb):
-                if not alive[b]:
-                    dtau[:, b] = 0.0
-                    continue
-                qb, vb, ab = q[:, b], dq[:, b], ddq[:, b]
-                dq_, dv_, M = pin.computeRNEADerivatives(model, data, qb, vb, ab)
-                M = np.triu(M) + np.triu(M, 1).T
-                dtau[:, b] = dq_ @ vb + dv_ @ ab + M @ dddq[:, b]
-        else:
-            # 6th-order central difference along the straight line; tau is quadratic in v
-            # and linear in a, so only the q-dependence is truncated: (s |dq|)^6 / 140
-            scale = np.maximum(np.max(np.abs(dq), axis=0), 1e-3 * w)
-            s = FD_STEP / scale
-            f = [rnea(q + c * s * dq, dq + c * s * ddq, ddq + c * s * dddq)
-                 for c in (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0)]
-            dtau = ((f[5] - f[0]) - 9.0 * (f[4] - f[1]) + 45.0 * (f[3] - f[2])) / (60.0 * s)
-        return tau, dtau
+    def _entered(self, b: int, j: int) -> None:
+        """System b switched phase at sample j: fix its evaluation window on entering sustain."""
+        if self.sustain_k is None or self.sched.index[b] != self.sustain_k or self.win_known[b]:
+            return
+        st = self.states[b]
+        t_s = j * self.dt
+        end = _sustain_end(self.schedule.phases[self.sustain_k],
+                           self.sustain_k + 1 == len(self.names), t_s, st.period, self.dt, j,
+                           self.T - 1)
+        self.win[b] = _window(t_s, end, st.ramp, st.period, self.t_end)
+        self.win_known[b] = True
 
-    def sample(q: FloatArray, dq: FloatArray, delta: FloatArray, t: float
-               ) -> dict[str, FloatArray]:
-        xi, dxi = sched.xi(t)
-        ddq = accel(q, dq, xi)
-        dddq = -2.0 * w * (dxi * dq + xi * ddq) - lam * dq
-        tau, dtau = torque_rate(q, dq, ddq, dddq)
+    def _filter(self, SQ: FloatArray, SV: FloatArray, SA: FloatArray,
+                dead_after: dict[int, np.ndarray], h: float, hs: float
+                ) -> tuple[FloatArray, FloatArray]:
+        """The filter D delta' + K delta = tau_d over the chunk: delta at its samples (n, G, B).
+
+        Also returns tau_d at the stages (n, G, m, 4, B).
+
+        tau_d at every RK4 stage of the link generator comes from one RNEA call; the filter
+        then takes the same RK4 steps as the reference generator, on delta alone.
+        """
+        TAU = self.rnea(SQ, SV, SA)
+        K, D = self.K, self.D
+        G, m = SQ.shape[1], SQ.shape[2]
+        Dl = np.empty((self.n, G, self.nb))
+        d = self.delta
+        for c in range(G):
+            for s in range(m):
+                t1, t2, t3, t4 = TAU[:, c, s, 0], TAU[:, c, s, 1], TAU[:, c, s, 2], TAU[:, c, s, 3]
+                k1 = (t1 - K * d) / D
+                k2 = (t2 - K * (d + 0.5 * h * k1)) / D
+                k3 = (t3 - K * (d + 0.5 * h * k2)) / D
+                k4 = (t4 - K * (d + h * k3)) / D
+                d = d + hs * (k1 + 2 * k2 + 2 * k3 + k4)
+            dead = dead_after.get(c)
+            if dead is not None:
+                d = np.where(dead, 0.0, d)
+            Dl[:, c] = d
+        self.delta = d
+        return Dl, TAU
+
+    def _desired_samples(self, q: FloatArray, dq: FloatArray, delta: FloatArray, xi: FloatArray,
+                         dxi: FloatArray, tau_head: FloatArray | None = None
+                         ) -> dict[str, FloatArray]:
+        """theta_d, dtheta_d (eq. 17), the feed-forward (eq. 19) and the amplitude at samples.
+
+        States are (n, G, B) arrays, xi and dxi (G, B); ``tau_head`` holds tau_d of all but the
+        last sample when it is known already.
+        """
+        ddq = self.accel(q, dq, xi)
+        dddq = -2.0 * self.w * (dxi * dq + xi * ddq) - self.lam * dq
+        tau, dtau = self._torque_rate(q, dq, ddq, dddq, tau_head)
+        K, D = self.K[:, None], self.D[:, None]
         ddelta = (tau - K * delta) / D
         dddelta = (dtau - K * ddelta) / D
-        amp = _amplitude(q - q_star, dq, lam, w, xi)
         return {"q_d": q, "dq_d": dq, "theta_d": q + delta, "dtheta_d": dq + ddelta,
-                "ff": Bm * (ddq + dddelta) + tau, "amp": amp}
+                "ff": self.Bm[:, None] * (ddq + dddelta) + tau,
+                "amp": _amplitude(q - self.q_star[:, None], dq, self.lam, self.w, xi)}
 
-    # ---------------------------------------------------------------- initial state
-    qg = np.repeat(q_star, nb, axis=1)
-    dqg = v0.copy()
-    xi0, _ = sched.xi(0.0)
-    delta = rnea(qg, dqg, accel(qg, dqg, xi0)) / K
-    cur = sample(qg, dqg, delta, 0.0)
-    x = np.stack([cur["q_d"], cur["dq_d"], cur["theta_d"], cur["dtheta_d"]])
+    def _torque_rate(self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray,
+                     tau_head: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+        """tau_d and d tau_d/dt at samples, arrays (n, G, B) (see :meth:`_desired_samples`)."""
+        G = q.shape[1]
+        if tau_head is None or tau_head.shape[1] != G - 1:
+            tau = self.rnea(q, dq, ddq)
+        else:
+            tau = np.concatenate([tau_head, self.rnea(q[:, -1:], dq[:, -1:], ddq[:, -1:])], axis=1)
+        if self.dtau_method == "exact":
+            dtau = np.zeros_like(tau)
+            model, data = self.model, self.data
+            for c in range(q.shape[1]):
+                for b in np.flatnonzero(self.alive).tolist():
+                    qb, vb, ab = q[:, c, b], dq[:, c, b], ddq[:, c, b]
+                    dq_, dv_, M = pin.computeRNEADerivatives(model, data, qb, vb, ab)
+                    M = np.triu(M) + np.triu(M, 1).T
+                    dtau[:, c, b] = dq_ @ vb + dv_ @ ab + M @ dddq[:, c, b]
+            return tau, dtau
+        # 6th-order central difference along the straight line; tau is quadratic in v and
+        # linear in a, so only the q-dependence is truncated: (s |dq|)^6 / 140
+        scale = np.maximum(np.max(np.abs(dq), axis=0), 1e-3 * self.w)
+        s = FD_STEP / scale
+        off = np.array(_FD_OFFSETS)[None, :, None, None] * s[None, None]
+        P = self.rnea(q[:, None] + off * dq[:, None], dq[:, None] + off * ddq[:, None],
+                      ddq[:, None] + off * dddq[:, None])
+        f = [P[:, j] for j in range(6)]
+        dtau = ((f[5] - f[0]) - 9.0 * (f[4] - f[1]) + 45.0 * (f[3] - f[2])) / (60.0 * s)
+        return tau, dtau
 
-    # ---------------------------------------------------------------- accumulators
-    win = np.full((nb, 2), np.nan)
-    win_known = np.zeros(nb, dtype=bool)
-    if sustain_k is None:
-        for b in range(nb):
-            win[b] = _window(0.0, t_end, 0.0, states[b].period, t_last)
-        win_known[:] = True
-    acc = {k: np.zeros(nb) for k in ("num_a", "den_a", "num_b", "energy", "energy_abs")}
-    win_first = np.full(nb, np.nan)
-    win_lastt = np.full(nb, np.nan)
-    win_count = np.zeros(nb, dtype=np.int64)
-    eig_max = np.zeros(nb)
-    prev_in = np.zeros(nb, dtype=bool)
-    prev = {k: np.zeros(nb) for k in ("a", "b", "c", "t", "p")}
-    max_link = np.zeros(nb)
-    max_motor = np.zeros(nb)
-    max_amp = np.zeros(nb)
-    lim_max = {k: np.full((n, nb), -np.inf) for k in ("spring_deflection", "motor_torque", "joint_range")}
-    lim_first = {k: np.full(nb, np.nan) for k in lim_max}
-    traj: dict[str, list[FloatArray]] = {k: [] for k in ("q", "dq", "theta", "dtheta", "tau_m")}
+    # ------------------------------------------------------------------ plant + metrics
+    def _plant_and_metrics(self, k0: int, k1: int, x: FloatArray) -> FloatArray:
+        """Controller and plant for samples k0 .. k1-1 (advancing to k1), then their metrics."""
+        n, nb, dt, S, T = self.n, self.nb, self.dt, self.substeps, self.T
+        C = k1 - k0
+        des = self.des  # index 0 = sample k0 - 1, 1 = k0, ...
+        ff = des["ff"]
+        J = 2 * S + 1
+        u = (np.arange(J) / (2.0 * S))[:, None, None]
+        mode = self.base.feedforward
+        XS = np.empty((C, 4, n, nb))
+        TM = np.empty((C, n, nb))
+        K, Dm, Bm, kp, kd = self.K, self.D, self.Bm, self.kp, self.kd
+        h = dt / S
+        buf = self.buf
 
-    # ---------------------------------------------------------------- main loop
-    ff_mode = base.feedforward
-    u_stage = [j / (2.0 * substeps) for j in range(2 * substeps + 1)]
-    ff_prev = cur["ff"]
-    with np.errstate(over="ignore", invalid="ignore"):
-        for k in range(T):
-            t = k * dt
-            nxt = None
-            if k + 1 < T:
-                qn, dqn, dn = qg, dqg, delta
-                for s in range(m):
-                    qn, dqn, dn = gen_step(t + s * h_gen, h_gen, qn, dqn, dn)
-                bad = alive & ~(np.all(np.isfinite(qn), axis=0) & np.all(np.isfinite(dqn), axis=0))
-                for b in map(int, np.flatnonzero(bad)):
-                    fail(b, ConfigurationError(
-                        f"the trajectory generator diverged at t={t + dt:.4g} s (q_d="
-                        f"{qn[:, b].tolist()}); reduce |xi| or the amplitude target"))
-                qn, dqn, dn = _reset(qn, dqn, dn, alive, q_star)
-                t_n = (k + 1) * dt
-                switched = np.zeros(nb, dtype=bool)
-                for b in map(int, np.flatnonzero(alive & (sched.index + 1 < len(names)))):
-                    st = states[b]
-                    try:
-                        amp_b = st.trigger_amplitude(qn[:, b] - q_star[:, 0], dqn[:, b], t_n)
-                        if st.advance(t_n, amp_b):
-                            sched.sync(b, st)
-                            switched[b] = True
-                    except SeaPinError as exc:
-                        fail(b, exc)
-                if sustain_k is not None:
-                    entered = switched & (sched.index == sustain_k) & ~win_known
-                    for b in map(int, np.flatnonzero(entered)):
-                        t_s = (k + 1) * dt
-                        end = _sustain_end(schedule.phases[sustain_k],
-                                           sustain_k + 1 == len(names), t_s,
-                                           states[b].period, dt, k + 1, T - 1)
-                        win[b] = _window(t_s, end, states[b].ramp, states[b].period, t_last)
-                        win_known[b] = True
-                qg, dqg, delta = qn, dqn, dn
-                nxt = sample(qg, dqg, delta, (k + 1) * dt)
-            # controller: eq. (19) with the held feed-forward
-            stages = _feedforward_stages(ff_mode, u_stage, k, ff_prev, cur["ff"],
-                                         None if nxt is None else nxt["ff"])
+        def deriv(s: FloatArray, tau_m: FloatArray) -> FloatArray:
+            tau = K * (s[2] - s[0]) + Dm * (s[3] - s[1])
+            pin.abaInParallel(self.threads, self.pool, s[0], s[1], tau, buf)
+            k = np.empty_like(s)
+            k[0] = s[1]
+            k[1] = buf
+            k[2] = s[3]
+            np.subtract(tau_m, tau, out=k[3])
+            k[3] /= Bm
+            return k
+
+        for c in range(C):
+            k = k0 + c
+            i = c + 1  # index of sample k in des
+            cur = ff[:, i]
+            if k + 1 >= T or mode == "sample":
+                stages = [cur] * J
+            elif mode == "average":
+                stages = [0.5 * (cur + ff[:, i + 1])] * J
+            elif k == 0:
+                stages = list((1.0 - u) * cur + u * ff[:, i + 1])
+            else:
+                stages = list(0.5 * u * (u - 1.0) * ff[:, i - 1] + (1.0 - u * u) * cur
+                              + 0.5 * u * (u + 1.0) * ff[:, i + 1])
             th, dth = x[2], x[3]
             # eq. (19): PD on the state sampled at t_k (held), plus the feed-forward
-            pd = Bm * 0.0 - kp * (th - cur["theta_d"]) - kd * (dth - cur["dtheta_d"]) + 0.0
-            tau_m = pd + stages[0]
-            # ---- per-sample metrics (sample k)
-            q, dq = x[0], x[1]
-            max_link = np.maximum(max_link, np.max(np.abs(q - cur["q_d"]), axis=0))
-            max_motor = np.maximum(max_motor, np.max(np.abs(th - cur["theta_d"]), axis=0))
-            max_amp = np.maximum(max_amp, cur["amp"])
-            pw = np.sum(tau_m * dth, axis=0)
-            for key, val, lim in (("spring_deflection", np.abs(th - q), defl_lim),
-                                  ("motor_torque", np.abs(tau_m), torque_lim),
-                                  ("joint_range", np.maximum(lo - q, q - hi), np.zeros((n, 1)))):
-                lim_max[key] = np.maximum(lim_max[key], val)
-                over = np.any(val > lim, axis=0) & np.isnan(lim_first[key])
-                lim_first[key][over] = t
-            if k > 0:
-                d_t = t - prev["t"][0]
-                acc["energy"] += d_t * (pw + prev["p"]) / 2.0
-                acc["energy_abs"] += d_t * (np.abs(pw) + np.abs(prev["p"])) / 2.0
-            prev["p"] = pw
-            in_w = win_known & (t >= win[:, 0] - 0.5 * dt) & (t <= win[:, 1] + 0.5 * dt) & alive
-            if in_w.any():
-                idx = np.flatnonzero(in_w)
-                na = np.sqrt(np.sum(dq[:, idx] ** 2, axis=0))
-                nd = np.sqrt(np.sum(dth[:, idx] ** 2, axis=0))
-                Md = mass(np.asfortranarray(cur["q_d"][:, idx]))
-                Kd = lam[idx, None, None] * Md
-                diffm = -Kd
-                for i in range(n):
-                    diffm[:, i, i] += K[i, idx]
-                nb_ = np.sqrt(np.sum(diffm * diffm, axis=(1, 2)))
-                Mq = mass(np.asfortranarray(q[:, idx]))
-                l1 = first_eigenvalue_batch(K_eff[idx], Mq)
-                eig_max[idx] = np.maximum(eig_max[idx], np.abs(l1 - lam[idx]))
-                pi = prev_in[idx]
-                j = idx[pi]
-                step = t - prev["t"][j]
-                acc["num_a"][j] += step * (na[pi] + prev["a"][j]) / 2.0
-                acc["den_a"][j] += step * (nd[pi] + prev["b"][j]) / 2.0
-                acc["num_b"][j] += step * (nb_[pi] + prev["c"][j]) / 2.0
-                prev["a"][idx], prev["b"][idx], prev["c"][idx] = na, nd, nb_
-                first = idx[~pi]
-                win_first[first] = t
-                win_lastt[idx] = t
-                win_count[idx] += 1
-            prev_in = in_w
-            prev["t"] = np.full(nb, t)
-            if keep:
-                for key, val in (("q", q), ("dq", dq), ("theta", th), ("dtheta", dth),
-                                 ("tau_m", tau_m)):
-                    traj[key].append(val.copy())
-            if nxt is None:
+            pd = Bm * 0.0 - kp * (th - des["theta_d"][:, i]) - kd * (dth - des["dtheta_d"][:, i]) + 0.0
+            XS[c] = x
+            TM[c] = pd + stages[0]
+            if k + 1 >= T:
                 break
-            # plant: RK4 substeps with tau_m held
-            x = _plant_advance(x, [pd + f for f in stages], h_pl, substeps, K, D, Bm, aba)
+            for s in range(S):
+                t0, t1, t2 = pd + stages[2 * s], pd + stages[2 * s + 1], pd + stages[2 * s + 2]
+                k1_ = deriv(x, t0)
+                k2_ = deriv(x + 0.5 * h * k1_, t1)
+                k3_ = deriv(x + 0.5 * h * k2_, t1)
+                k4_ = deriv(x + h * k3_, t2)
+                x = x + (h / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_)
             flat = x.reshape(4 * n, nb)
             # NaN compares False, so this also catches non-finite states
-            bad = alive & ~np.all(np.abs(flat) < DIVERGENCE_BOUND, axis=0)
-            for b in map(int, np.flatnonzero(bad)):
-                fail(b, _divergence(flat[:, b], t + dt, n))
+            bad = self.alive & ~np.all(np.abs(flat) < DIVERGENCE_BOUND, axis=0)
             if bad.any():
-                for i in range(4):
-                    x[i] = np.where(alive, x[i], q_star if i in (0, 2) else 0.0)
-            ff_prev = cur["ff"]
-            cur = nxt
+                for b in np.flatnonzero(bad).tolist():
+                    self.fail(b, _divergence(flat[:, b], (k + 1) * dt, n))
+                for j in range(4):
+                    x[j] = np.where(self.alive, x[j], self.q_star if j in (0, 2) else 0.0)
+        self._metrics(k0, XS, TM)
+        return x
 
-    # ---------------------------------------------------------------- summaries
-    final = x.reshape(4 * n, nb)
-    out: list[dict[str, Any]] = []
-    for b in range(nb):
-        if records[b] is not None:
-            out.append(records[b])  # type: ignore[arg-type]
-            continue
-        if not win_known[b]:
-            # never reached the sustain phase: the reference evaluates the whole run
-            from .sweep import run_point_reference
+    def _metrics(self, k0: int, XS: FloatArray, TM: FloatArray) -> None:
+        """Accumulate the per-sample metrics of samples k0 .. k0 + C - 1."""
+        C = XS.shape[0]
+        n, nb, dt = self.n, self.nb, self.dt
+        des = self.des
+        sl = slice(1, C + 1)
+        q, dq, th, dth = (np.moveaxis(XS[:, j], 0, 1) for j in range(4))  # (n, C, B)
+        q_d, th_d = des["q_d"][:, sl], des["theta_d"][:, sl]
+        t = (k0 + np.arange(C)) * dt
+        self.max_link = np.maximum(self.max_link, np.max(np.abs(q - q_d), axis=(0, 1)))
+        self.max_motor = np.maximum(self.max_motor, np.max(np.abs(th - th_d), axis=(0, 1)))
+        self.max_amp = np.maximum(self.max_amp, np.max(des["amp"][sl], axis=0))
+        tau_m = np.moveaxis(TM, 0, 1)
+        for key, val, lim in (("spring_deflection", np.abs(th - q), self.defl_lim),
+                              ("motor_torque", np.abs(tau_m), self.torque_lim),
+                              ("joint_range", np.maximum(self.lo[:, None] - q, q - self.hi[:, None]),
+                               np.zeros((n, 1)))):
+            self.lim_max[key] = np.maximum(self.lim_max[key], np.max(val, axis=1))
+            over = np.any(val > lim[:, None], axis=0)  # (C, B)
+            hit = over.any(axis=0) & np.isnan(self.lim_first[key])
+            self.lim_first[key][hit] = t[np.argmax(over[:, hit], axis=0)]
+        pw = np.sum(tau_m * dth, axis=0)  # (C, B)
+        tt = t
+        if self.carry is not None:
+            pw = np.concatenate([self.carry["p"][None], pw])
+            tt = np.concatenate([[self.carry["t"]], t])
+        d_t = np.diff(tt)[:, None]
+        self._accumulate("energy", d_t * (pw[1:] + pw[:-1]) / 2.0)
+        self._accumulate("energy_abs", d_t * (np.abs(pw[1:]) + np.abs(pw[:-1])) / 2.0)
+        # window integrals: alpha (eq. 24), beta (eq. 23), eigenvalue variation
+        in_w = (self.win_known & self.alive)[None] & (t[:, None] >= self.win[None, :, 0] - 0.5 * dt) \
+            & (t[:, None] <= self.win[None, :, 1] + 0.5 * dt)
+        vals = np.zeros((3, C, nb))
+        if in_w.any():
+            cs, bs = np.nonzero(in_w)
+            vals[0][cs, bs] = np.sqrt(np.sum(dq[:, cs, bs] ** 2, axis=0))
+            vals[1][cs, bs] = np.sqrt(np.sum(dth[:, cs, bs] ** 2, axis=0))
+            Mall = self.mass(np.concatenate([q_d[:, cs, bs], q[:, cs, bs]], axis=1))
+            N = cs.size
+            Md, Mq = Mall[:N], Mall[N:]
+            diffm = -self.lam[bs, None, None] * Md
+            idx = np.arange(n)
+            diffm[:, idx, idx] += self.K[:, bs].T
+            vals[2][cs, bs] = np.sqrt(np.sum(diffm * diffm, axis=(1, 2)))
+            l1 = first_eigenvalue_batch(self.K_eff[bs], Mq)
+            dev = np.abs(l1 - self.lam[bs])
+            np.maximum.at(self.eig_max, bs, dev)
+        inn = in_w
+        if self.carry is not None:
+            vals = np.concatenate([self.carry["vals"][:, None], vals], axis=1)
+            inn = np.concatenate([self.carry["in"][None], in_w])
+        pair = inn[1:] & inn[:-1]
+        tr = d_t * (vals[:, 1:] + vals[:, :-1]) / 2.0
+        for j, key in enumerate(("num_a", "den_a", "num_b")):
+            self._accumulate(key, np.where(pair, tr[j], 0.0))
+        before = self.carry["in"] if self.carry is not None else np.zeros(nb, dtype=bool)
+        started = in_w & ~np.concatenate([before[None], in_w[:-1]])
+        first = started.any(axis=0)
+        self.win_first[first] = t[np.argmax(started[:, first], axis=0)]
+        anyw = in_w.any(axis=0)
+        last_idx = C - 1 - np.argmax(in_w[::-1], axis=0)
+        self.win_lastt[anyw] = t[last_idx[anyw]]
+        self.win_count += in_w.sum(axis=0)
+        self.carry = {"p": pw[-1], "t": float(t[-1]), "vals": vals[:, -1], "in": in_w[-1]}
+        if self.keep:
+            for key, val in (("q", q), ("dq", dq), ("theta", th), ("dtheta", dth),
+                             ("tau_m", tau_m)):
+                self.traj[key].append(np.array(val))
 
-            ref_rec, res = run_point_reference(base, robots[b].params.stiffness, robot, keep)
-            if res is not None:
-                ref_rec["trajectory"] = {k: res.arrays()[k] for k in traj}
-            out.append(ref_rec)
-            continue
-        if win_count[b] < 2:
-            out.append(failed_point(robots[b].params.stiffness, ConfigurationError(
-                f"evaluation window {tuple(win[b])} holds fewer than two samples; lengthen the "
-                "sustain phase or the run"), lam[b]))
-            continue
-        den = acc["den_a"][b]
-        if den <= 0:
-            out.append(failed_point(robots[b].params.stiffness, ConfigurationError(
-                "motion embodiment undefined: the motors do not move in the window"), lam[b]))
-            continue
-        exceeded = []
-        for key in lim_max:
-            if np.isfinite(lim_first[key][b]):
-                exceeded.append(key)
-        status = "limit" if exceeded else "ok"
-        rec: dict[str, Any] = {
-            "alpha": float(acc["num_a"][b] / den),
-            "beta": float(acc["num_b"][b] / (Kfro[b] * float(win_lastt[b] - win_first[b]))),
-            "eigenvalue_variation": float(eig_max[b] / lam[b]),
-            "lambda0": float(lam[b]),
-            "max_link_tracking_error": float(max_link[b]),
-            "max_motor_tracking_error": float(max_motor[b]),
-            "motor_energy": float(acc["energy"][b]),
-            "max_amplitude": float(max_amp[b]),
-            "status": status,
-            "reason": "" if status == "ok" else "limits exceeded: " + ", ".join(exceeded),
-            "window": [float(win[b, 0]), float(win[b, 1])],
-            "phases": [list(s) for s in states[b].phase_spans(t_end)],
-            "motor_loop_margin": float(margins[b]),
-            "final_state": [float(v) for v in final[:, b]],
-            "motor_energy_abs": float(acc["energy_abs"][b]),
-        }
-        if keep:
-            rec["trajectory"] = {"t": np.arange(T) * dt,
-                                 **{k: np.stack([v[:, b] for v in vals]) for k, vals in traj.items()}}
-        out.append(rec)
-    return out
+    def _accumulate(self, key: str, rows: FloatArray) -> None:
+        """Add the rows (C, B) to accumulator ``key`` one sample after another.
+
+        Sequential sums (cumsum) make the result independent of the chunking and of the
+        batch a point runs in: a resumed or sharded sweep gives the same bits.
+        """
+        self.acc[key] = np.cumsum(np.concatenate([self.acc[key][None], rows]), axis=0)[-1]
+
+    # ------------------------------------------------------------------ records
+    def _records(self, x: FloatArray) -> list[dict[str, Any]]:
+        from .sweep import failed_point, run_point_reference
+
+        n, nb, T, dt = self.n, self.nb, self.T, self.dt
+        final = x.reshape(4 * n, nb)
+        Kfro = np.sqrt(np.sum(self.K * self.K, axis=0))
+        traj = ({k: np.concatenate(v, axis=1) for k, v in self.traj.items()} if self.keep else {})
+        out: list[dict[str, Any]] = []
+        for b in range(nb):
+            stiffness = self.robots[b].params.stiffness
+            if self.records[b] is not None:
+                out.append(self.records[b])  # type: ignore[arg-type]
+                continue
+            if not self.win_known[b]:
+                # never reached the sustain phase: the reference evaluates the whole run
+                ref_rec, res = run_point_reference(self.base, stiffness, self.robot, self.keep)
+                if res is not None:
+                    ref_rec["trajectory"] = {k: res.arrays()[k] for k in self.traj}
+                out.append(ref_rec)
+                continue
+            if self.win_count[b] < 2:
+                out.append(failed_point(stiffness, ConfigurationError(
+                    f"evaluation window {tuple(self.win[b])} holds fewer than two samples; "
+                    "lengthen the sustain phase or the run"), self.lam[b]))
+                continue
+            den = self.acc["den_a"][b]
+            if den <= 0:
+                out.append(failed_point(stiffness, ConfigurationError(
+                    "motion embodiment undefined: the motors do not move in the window"),
+                    self.lam[b]))
+                continue
+            exceeded = [key for key in self.lim_max if np.isfinite(self.lim_first[key][b])]
+            status = "limit" if exceeded else "ok"
+            rec: dict[str, Any] = {
+                "alpha": float(self.acc["num_a"][b] / den),
+                "beta": float(self.acc["num_b"][b]
+                              / (Kfro[b] * float(self.win_lastt[b] - self.win_first[b]))),
+                "eigenvalue_variation": float(self.eig_max[b] / self.lam[b]),
+                "lambda0": float(self.lam[b]),
+                "max_link_tracking_error": float(self.max_link[b]),
+                "max_motor_tracking_error": float(self.max_motor[b]),
+                "motor_energy": float(self.acc["energy"][b]),
+                "max_amplitude": float(self.max_amp[b]),
+                "status": status,
+                "reason": "" if status == "ok" else "limits exceeded: " + ", ".join(exceeded),
+                "window": [float(self.win[b, 0]), float(self.win[b, 1])],
+                "phases": [list(s) for s in self.states[b].phase_spans(self.t_end)],
+                "motor_loop_margin": float(self.margins[b]),
+                "final_state": [float(v) for v in final[:, b]],
+                "motor_energy_abs": float(self.acc["energy_abs"][b]),
+            }
+            if self.keep:
+                rec["trajectory"] = {"t": np.arange(T) * dt,
+                                     **{k: np.ascontiguousarray(v[:, :, b].T) for k, v in traj.items()}}
+            out.append(rec)
+        return out
 
 
 def _amplitude(e: FloatArray, de: FloatArray, lam: FloatArray, w: FloatArray, xi: FloatArray
@@ -590,54 +826,6 @@ def _amplitude(e: FloatArray, de: FloatArray, lam: FloatArray, w: FloatArray, xi
     x = np.where(use, xi, 0.0)
     z = (de + x * w * e) / (w * np.sqrt(1.0 - x * x))
     return np.max(np.where(use, np.sqrt(e * e + z * z), plain), axis=0)
-
-
-def _reset(q: FloatArray, dq: FloatArray, d: FloatArray, alive: np.ndarray, q_star: FloatArray
-           ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Park dead systems at rest so that they stay finite (their results are discarded)."""
-    if alive.all():
-        return q, dq, d
-    return (np.where(alive, q, q_star), np.where(alive, dq, 0.0), np.where(alive, d, 0.0))
-
-
-def _feedforward_stages(mode: str, u: list[float], k: int, prev: FloatArray, cur: FloatArray,
-                        nxt: FloatArray | None) -> list[FloatArray]:
-    """experiment.feedforward_stages for sample k: the feed-forward at the RK4 stage times."""
-    if mode == "sample" or nxt is None:
-        return [cur] * len(u)
-    if mode == "average":
-        return [0.5 * (cur + nxt)] * len(u)
-    if k == 0:
-        return [(1.0 - uj) * cur + uj * nxt for uj in u]
-    return [0.5 * uj * (uj - 1.0) * prev + (1.0 - uj * uj) * cur + 0.5 * uj * (uj + 1.0) * nxt
-            for uj in u]
-
-
-def _plant_advance(x: FloatArray, tau_stages: list[FloatArray], h: float, substeps: int,
-                   K: FloatArray, D: FloatArray, B: FloatArray, aba: Any) -> FloatArray:
-    """FlexibleJointPlant.advance_stages for the batch: x is (4, n, B) = (q, dq, theta, dtheta).
-
-    Same RK4 formulas element by element on the stacked state; substep s uses the motor
-    torques ``tau_stages`` 2s, 2s+1 (twice) and 2s+2.
-    """
-    k = np.empty_like(x)
-
-    def deriv(s: FloatArray, tau_m: FloatArray) -> FloatArray:
-        tau = K * (s[2] - s[0]) + D * (s[3] - s[1])
-        k[0] = s[1]
-        k[1] = aba(s[0], s[1], tau)
-        k[2] = s[3]
-        k[3] = (tau_m - tau) / B
-        return k.copy()
-
-    for s in range(substeps):
-        t0, t1, t2 = tau_stages[2 * s], tau_stages[2 * s + 1], tau_stages[2 * s + 2]
-        k1 = deriv(x, t0)
-        k2 = deriv(x + 0.5 * h * k1, t1)
-        k3 = deriv(x + 0.5 * h * k2, t1)
-        k4 = deriv(x + h * k3, t2)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
 
 
 def _divergence(xb: FloatArray, t: float, n: int) -> SeaPinError:

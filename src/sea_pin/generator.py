@@ -11,6 +11,10 @@ Because K_d = lambda0 M, this is q_dd = -M^-1 D_d q_d' - lambda0 (q_d - q*); wit
 equal xi it is n identical linear oscillators (eq. 21). The motor filter (eq. 17)
 runs alongside; :meth:`TrajectoryGenerator.run` integrates both with fixed-step
 RK4 and returns every desired signal the controller needs on the sample grid.
+
+With equal xi and D > 0 on every joint the same RK4 steps are taken in a faster
+order: the link motion as a linear system first, then the filter and every other
+signal for all samples at once (:meth:`TrajectoryGenerator._run_linear`).
 """
 
 from __future__ import annotations
@@ -131,9 +135,12 @@ class TrajectoryGenerator:
         return M, lam, Q
 
     def acceleration(self, q: FloatArray, dq: FloatArray, xi: FloatArray) -> FloatArray:
-        """ddq_d = -M^-1 D_d(q) dq - lambda0 (q - q*) [rad/s^2] (eq. 16)."""
+        """ddq_d = -M^-1 D_d(q) dq - lambda0 (q - q*) [rad/s^2] (eq. 16).
+
+        With equal xi also for stacks of samples, arrays (..., n).
+        """
         if not self.per_mode:
-            return -2.0 * xi[0] * self.omega0 * dq - self.lambda0 * (q - self.q_star)
+            return -2.0 * xi[..., :1] * self.omega0 * dq - self.lambda0 * (q - self.q_star)
         M, _, Q = self._modal(q)
         P = (Q * xi) @ (Q.T @ M)
         return -2.0 * self.omega0 * (P @ dq) - self.lambda0 * (q - self.q_star)
@@ -144,11 +151,12 @@ class TrajectoryGenerator:
         """Exact third derivative of q_d [rad/s^3], from differentiating eq. (16).
 
         Includes the d xi/dt terms and, for per-mode xi, the motion of Q(q_d)
-        (eigenvector derivatives with dM/dt = C + C^T).
+        (eigenvector derivatives with dM/dt = C + C^T). With equal xi also for stacks of
+        samples, arrays (..., n).
         """
         w = self.omega0
         if not self.per_mode:
-            return -2.0 * w * (dxi[0] * dq + xi[0] * ddq) - self.lambda0 * dq
+            return -2.0 * w * (dxi[..., :1] * dq + xi[..., :1] * ddq) - self.lambda0 * dq
         M, lam, Q = self._modal(q)
         C = np.array(pin.computeCoriolisMatrix(self.robot.model, self.robot.data, q, dq))
         dM = C + C.T
@@ -270,12 +278,17 @@ class TrajectoryGenerator:
         """(q_d(0), dq_d(0)) = (q*, epsilon e)."""
         return self.q_star.copy(), self.seed.velocity(self.shaping)
 
-    def run(self, duration: float, dt: float) -> DesiredTrajectory:
+    def run(self, duration: float, dt: float, *, general: bool = False) -> DesiredTrajectory:
         """Integrate the generator and motor filter over [0, duration] on a grid of step dt.
+
+        With equal xi and D > 0 on every joint this takes the linear path
+        (:meth:`_run_linear`), otherwise the general one; both take the same RK4 steps.
 
         Args:
             duration: Run length [s].
             dt: Sample period [s] (the controller's).
+            general: Take the general path even where the linear one applies (it is the
+                plain step-by-step form; the two agree to rounding).
 
         Returns:
             The desired trajectory at the T = round(duration/dt) + 1 sample times.
@@ -283,47 +296,36 @@ class TrajectoryGenerator:
         if not np.isfinite(duration) or duration <= 0:
             raise ConfigurationError(f"duration={duration!r} must be a positive number of seconds")
         steps = int(round(duration / dt))
+        if general or self.per_mode or not self.filter.dynamic.all():
+            return self._run_general(steps, dt)
+        return self._run_linear(steps, dt)
+
+    def _run_general(self, steps: int, dt: float) -> DesiredTrajectory:
+        """Step-by-step RK4 of (q_d, dq_d, delta): any schedule and any filter."""
         n = self.n
         sched = self.schedule.start(n, self.lambda0)
         m = self.substeps(dt)
         h = dt / m
         T = steps + 1
-        out = {
-            k: np.empty((T, n))
-            for k in (
-                "q_d",
-                "dq_d",
-                "ddq_d",
-                "dddq_d",
-                "tau_d",
-                "dtau_d",
-                "theta_d",
-                "dtheta_d",
-                "ddtheta_d",
-                "xi",
-                "dxi",
-            )
-        }
-        amp = np.empty(T)
+        out = {k: np.empty((T, n)) for k in ("q_d", "dq_d", "ddq_d", "dddq_d", "xi", "dxi")}
+        delta_k = np.empty((T, int(self.filter.dynamic.sum())))
+        ddtau = np.empty((T, n)) if not self.filter.dynamic.all() else None
         trig = np.full(T, np.nan)
         phase = np.empty(T, dtype=np.int64)
         q, dq = self.initial_state()
         xi0 = sched.xi(0.0)[0]
         delta = self.filter.initial_delta(self.filter.torque(q, dq, self.acceleration(q, dq, xi0)))
-        need_ddtau = not self.filter.dynamic.all()
         h_fd = 1e-3 * 2.0 * np.pi / self.omega0
         for k in range(T):
             t = k * dt
             xi, dxi, _ = sched.xi(t)
             ddq = self.acceleration(q, dq, xi)
-            dddq = self.jerk(q, dq, ddq, xi, dxi)
-            tau, dtau = self.filter.torque_rate(q, dq, ddq, dddq)
-            ddtau = self._torque_second_derivative(sched, t, q, dq, h_fd) if need_ddtau else None
-            th, dth, ddth = self.filter.motor_trajectory(q, dq, ddq, delta, tau, dtau, ddtau)
-            row = (q, dq, ddq, dddq, tau, dtau, th, dth, ddth, xi, dxi)
+            row = (q, dq, ddq, self.jerk(q, dq, ddq, xi, dxi), xi, dxi)
             for key, value in zip(out, row, strict=True):
                 out[key][k] = value
-            amp[k] = self.amplitude(q, dq, xi)
+            delta_k[k] = delta
+            if ddtau is not None:
+                ddtau[k] = self._torque_second_derivative(sched, t, q, dq, h_fd)
             phase[k] = sched.index
             if k == T - 1:
                 break
@@ -336,13 +338,172 @@ class TrajectoryGenerator:
                 )
             trig[k + 1] = sched.trigger_amplitude(q - self.q_star, dq, (k + 1) * dt, self.per_mode)
             sched.advance((k + 1) * dt, float(trig[k + 1]))
+        return self._trajectory(sched, dt, out, delta_k, ddtau, trig, phase)
+
+    def _run_linear(self, steps: int, dt: float) -> DesiredTrajectory:
+        """Equal xi, D > 0 on every joint: the link motion first, then everything else in bulk.
+
+        With equal xi, e = q_d - q* obeys e'' = -2 xi(t) w0 e' - lambda0 e on every joint
+        (eq. 21): linear, the same for all joints and free of the filter state. RK4 on a
+        linear system is linear too, so one sample period of m substeps maps (e, e') at t_k
+        to (e, e') at t_k+1 by a 2x2 matrix P, and (e, e', e'') at each substep's four RK4
+        stages are 3x2 matrices G applied to (e, e')(t_k) (:meth:`_linear_maps`). Both
+        depend only on the xi values at the 3m stage times, so constant-xi phases reuse one
+        set; every sample of a ramp has its own. The loop over samples only applies P and
+        runs the amplitude trigger (where a phase waits for it) and the schedule.
+
+        Afterwards, for all samples at once: tau_d at every stage from one batched RNEA, the
+        filter D delta' + K delta = tau_d by :meth:`MotorFilter.integrate` (the same RK4
+        steps, solved as an affine recurrence), and the sample signals.
+        """
+        n = self.n
+        sched = self.schedule.start(n, self.lambda0)
+        m = self.substeps(dt)
+        h = dt / m
+        T = steps + 1
+        q0, v0 = self.initial_state()
+        E = np.array([q0 - self.q_star, v0])  # (e, e') of every joint, (2, n)
+        states = np.empty((T, 2, n))
+        xi = np.empty(T)
+        dxi = np.empty(T)
+        phase = np.empty(T, dtype=np.int64)
+        trig = np.full(T, np.nan)
+        # xi at t_k+1 of the phase that ran over [t_k, t_k+1], where the trigger is not needed
+        trig_xi = np.full(T, np.nan)
+        offsets = [(s * h, c) for s in range(m) for c in (0.0, 0.5 * h, h)]
+        maps: dict[tuple[float, ...], int] = {}
+        P: list[FloatArray] = []
+        G: list[FloatArray] = []
+        used = np.empty(steps, dtype=np.int64)
+        for k in range(T):
+            t = k * dt
+            xi_t, dxi_t, _ = sched.xi(t)
+            xi[k], dxi[k] = xi_t[0], dxi_t[0]
+            phase[k] = sched.index
+            states[k] = E
+            if k == T - 1:
+                break
+            # the same stage times as the general path's RK4: (t + s h) + 0, h/2, h
+            key = tuple([float(sched.xi(t + a + c)[0][0]) for a, c in offsets])
+            j = maps.get(key)
+            if j is None:
+                j = maps[key] = len(P)
+                Pj, Gj = self._linear_maps(key, h)
+                P.append(Pj)
+                G.append(Gj)
+            used[k] = j
+            E = P[j].dot(E)
+            if not np.isfinite(E).all():
+                raise ConfigurationError(
+                    f"the trajectory generator diverged at t={t + dt:.4g} s "
+                    f"(q_d={(self.q_star + E[0]).tolist()}); reduce |xi| or the amplitude target"
+                )
+            t1 = (k + 1) * dt
+            if sched.phase.until_amplitude is not None:
+                trig[k + 1] = sched.trigger_amplitude(E[0], E[1], t1)
+            else:
+                trig_xi[k + 1] = sched.xi(t1)[0][0]
+            sched.advance(t1, float(trig[k + 1]))
+        # the trigger's value where no phase waited for it: the envelope at xi(t_k+1)
+        rest = np.flatnonzero(~np.isnan(trig_xi))
+        trig[rest] = _max_envelope(states[rest, 0], states[rest, 1], 0.0, self.lambda0, trig_xi[rest])
+        out = {
+            "q_d": self.q_star + states[:, 0],
+            "dq_d": states[:, 1],
+            "xi": np.repeat(xi[:, None], n, axis=1),
+            "dxi": np.repeat(dxi[:, None], n, axis=1),
+        }
+        out["ddq_d"] = self.acceleration(out["q_d"], out["dq_d"], out["xi"])
+        out["dddq_d"] = self.jerk(out["q_d"], out["dq_d"], out["ddq_d"], out["xi"], out["dxi"])
+        # (e, e', e'') at every RK4 stage: (steps, m, 4, 3, n)
+        Z = np.einsum("ksjrc,kcn->ksjrn", np.reshape(G, (-1, m, 4, 3, 2))[used], states[:-1])
+        tau_stages = self.filter.torque(self.q_star + Z[..., 0, :], Z[..., 1, :], Z[..., 2, :])
+        tau0 = self.filter.torque(out["q_d"][0], out["dq_d"][0], out["ddq_d"][0])
+        delta0 = self.filter.initial_delta(tau0)
+        after = self.filter.integrate(delta0, tau_stages.reshape(steps * m, 4, n), h)
+        delta = np.concatenate((delta0[None], after[m - 1 :: m]))
+        return self._trajectory(sched, dt, out, delta, None, trig, phase)
+
+    def _linear_maps(self, xis: tuple[float, ...], h: float) -> tuple[FloatArray, FloatArray]:
+        """RK4 of e'' = -2 xi w0 e' - lambda0 e over one sample period, as linear maps.
+
+        Args:
+            xis: xi at the stage times (t + s h, t + s h + h/2, t + s h + h) of the m substeps.
+            h: Substep [s].
+
+        Returns:
+            ``(P, G)``: (e, e') at the period's end = P (e, e') at its start, P (2, 2); and
+            (e, e', e'') at stage j of substep s = G[s, j] (e, e') at the start, G (m, 4, 3, 2).
+        """
+
+        def rate(xi: float) -> FloatArray:
+            """The matrix A(xi) of the oscillator's derivative, (e, e')' = A(xi) (e, e')."""
+            return np.array([[0.0, 1.0], [-self.lambda0, -2.0 * xi * self.omega0]])
+
+        m = len(xis) // 3
+        start = np.eye(2)  # (e, e') at the current substep's start, a map of the period's start
+        G = np.empty((m, 4, 3, 2))
+        for s in range(m):
+            x1, x2, x4 = xis[3 * s : 3 * s + 3]
+            Y1 = start
+            K1 = rate(x1) @ Y1
+            Y2 = Y1 + 0.5 * h * K1
+            K2 = rate(x2) @ Y2
+            Y3 = Y1 + 0.5 * h * K2
+            K3 = rate(x2) @ Y3
+            Y4 = Y1 + h * K3
+            K4 = rate(x4) @ Y4
+            for j, (Yj, Kj) in enumerate(((Y1, K1), (Y2, K2), (Y3, K3), (Y4, K4))):
+                G[s, j, :2] = Yj
+                G[s, j, 2] = Kj[1]
+            start = start + (h / 6.0) * (K1 + 2.0 * K2 + 2.0 * K3 + K4)
+        return start, G
+
+    def _trajectory(
+        self,
+        sched: ScheduleState,
+        dt: float,
+        out: dict[str, FloatArray],
+        delta: FloatArray,
+        ddtau: FloatArray | None,
+        trig: FloatArray,
+        phase: np.ndarray,
+    ) -> DesiredTrajectory:
+        """The desired trajectory from the link signals and the filter state at the samples."""
+        q, dq, ddq = out["q_d"], out["dq_d"], out["ddq_d"]
+        tau, dtau = self.filter.torque_rate(q, dq, ddq, out["dddq_d"])
+        th, dth, ddth = self.filter.motor_trajectory(q, dq, ddq, delta, tau, dtau, ddtau)
+        xi_env = np.zeros(len(q)) if self.per_mode else out["xi"][:, 0]
+        T = len(q)
         return DesiredTrajectory(
             t=np.arange(T) * dt,
-            amplitude=amp,
+            amplitude=_max_envelope(q, dq, self.q_star, self.lambda0, xi_env),
             trigger_amplitude=trig,
             phase_index=phase,
-            phase_spans=sched.phase_spans(steps * dt),
+            phase_spans=sched.phase_spans((T - 1) * dt),
             lambda0=self.lambda0,
             ramp=sched.ramp,
+            tau_d=tau,
+            dtau_d=dtau,
+            theta_d=th,
+            dtheta_d=dth,
+            ddtheta_d=ddth,
             **out,
         )
+
+
+def _max_envelope(
+    q: FloatArray, dq: FloatArray, q_star: FloatArray | float, lambda0: float, xi: FloatArray
+) -> FloatArray:
+    """max_i of :func:`envelope_amplitude` (q_k, dq_k, q*, lambda0, xi_k) for every row k, (T,).
+
+    Row k is what :meth:`TrajectoryGenerator.amplitude` gives for sample k. The rows are
+    grouped by xi, so each group is one call of the scalar-xi formula.
+    """
+    out = np.empty(len(xi))
+    order = np.argsort(xi, kind="stable")
+    for rows in np.split(order, np.flatnonzero(np.diff(xi[order])) + 1):
+        if rows.size:
+            xi_k = float(xi[rows[0]])
+            out[rows] = np.max(envelope_amplitude(q[rows], dq[rows], q_star, lambda0, xi_k), axis=1)
+    return out

@@ -277,34 +277,15 @@ class ScheduleState:
     def _ramp_transition(self) -> FloatArray:
         """State-transition matrix Phi of one joint's desired motion over the next ramp.
 
-        (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start.
-
-        With equal xi the generator is n copies of e'' = -2 xi(t) w0 e' - lambda0 e (eq. 21), a
-        linear system, so Phi depends only on the two xi values and the ramp (for per-mode xi:
-        the mode with the smallest xi). Integrated once per phase with 400 RK4 steps.
+        (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start; see
+        :func:`ramp_transition`. For per-mode xi: the mode with the smallest xi.
         """
         cached = self._phi.get(self.index)
         if cached is not None:
             return cached
         cur, nxt = self.xis[self.index], self.xis[self.index + 1]
         i = int(np.argmin(cur))
-        xc, xn = float(cur[i]), float(nxt[i])
-        w0 = 2.0 * np.pi / self.period
-        steps = 400
-        h = self.ramp / steps
-
-        def rhs(s: float, Y: FloatArray) -> FloatArray:
-            xi = xc + (xn - xc) * smoothstep5(s / self.ramp)[0]
-            return np.array([[0.0, 1.0], [-w0 * w0, -2.0 * xi * w0]]) @ Y
-
-        Y = np.eye(2)
-        for k in range(steps):
-            s = k * h
-            k1 = rhs(s, Y)
-            k2 = rhs(s + 0.5 * h, Y + 0.5 * h * k1)
-            k3 = rhs(s + 0.5 * h, Y + 0.5 * h * k2)
-            k4 = rhs(s + h, Y + h * k3)
-            Y = Y + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        Y = ramp_transition(float(cur[i]), float(nxt[i]), 2.0 * np.pi / self.period, self.ramp)
         self._phi[self.index] = Y
         return Y
 
@@ -369,6 +350,55 @@ class ScheduleState:
             (self.schedule.phases[i].name, self.switch_times[i], ends[i])
             for i in range(len(self.switch_times))
         ]
+
+
+#: RK4 steps over one ramp in :func:`ramp_transition`.
+RAMP_TRANSITION_STEPS = 400
+
+
+def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: ArrayLike) -> FloatArray:
+    """State-transition matrix of e'' = -2 xi(s) w0 e' - w0^2 e across one quintic ramp.
+
+    With equal xi the generator is n copies of this linear oscillator (eq. 21), so
+    (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start, for every joint. xi(s) goes
+    from ``xi_from`` to ``xi_to`` along :func:`smoothstep5` over ``ramp`` seconds; Phi is
+    integrated with :data:`RAMP_TRANSITION_STEPS` RK4 steps.
+
+    Args:
+        xi_from: Damping ratio before the ramp.
+        xi_to: Damping ratio after it.
+        omega0: Natural frequency sqrt(lambda0) [rad/s], scalar or array (one per system).
+        ramp: Ramp length [s], broadcastable with ``omega0``, positive.
+
+    Returns:
+        Phi with shape ``broadcast(omega0, ramp).shape + (2, 2)``. Elementwise arithmetic
+        only, so one system's Phi is the same whether computed alone or in a batch.
+    """
+    w0 = np.asarray(omega0, dtype=float)
+    T = np.asarray(ramp, dtype=float)
+    w0, T = np.broadcast_arrays(w0, T)
+    h = T / RAMP_TRANSITION_STEPS
+    stiff = (-w0 * w0)[..., None]
+    Y = np.zeros(w0.shape + (2, 2))
+    Y[..., 0, 0] = Y[..., 1, 1] = 1.0
+
+    def rhs(s: FloatArray, Y: FloatArray) -> FloatArray:
+        u = np.clip(s / T, 0.0, 1.0)  # smoothstep5's value (exactly 0 and 1 at the ends)
+        u2 = u * u
+        xi = xi_from + (xi_to - xi_from) * (u2 * u * (10.0 - 15.0 * u + 6.0 * u2))
+        out = np.empty_like(Y)
+        out[..., 0, :] = Y[..., 1, :]
+        out[..., 1, :] = stiff * Y[..., 0, :] + (-2.0 * xi * w0)[..., None] * Y[..., 1, :]
+        return out
+
+    for k in range(RAMP_TRANSITION_STEPS):
+        s = k * h
+        k1 = rhs(s, Y)
+        k2 = rhs(s + 0.5 * h, Y + 0.5 * h[..., None, None] * k1)
+        k3 = rhs(s + 0.5 * h, Y + 0.5 * h[..., None, None] * k2)
+        k4 = rhs(s + h, Y + h[..., None, None] * k3)
+        Y = Y + (h / 6.0)[..., None, None] * (k1 + 2 * k2 + 2 * k3 + k4)
+    return Y
 
 
 def envelope_amplitude(

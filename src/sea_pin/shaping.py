@@ -64,11 +64,26 @@ def first_eigenvalue(K_eff: ArrayLike, M: ArrayLike) -> float:
 def first_eigenvalue_batch(K_eff: ArrayLike, M_batch: ArrayLike) -> FloatArray:
     """lambda_1(K_eff, M_k) for a stack of mass matrices, shape (T, n, n) -> (T,).
 
-    Uses M = L L^T and the symmetric eigenvalues of L^-1 K L^-T, which is the same
-    generalised problem in a form numpy evaluates for the whole stack at once.
+    Two joints: the smaller root of det(K - lambda M) = a lambda^2 - b lambda + c = 0 in
+    closed form, with a = det M, b = K11 M22 + K22 M11 - K12 M21 - K21 M12, c = det K,
+    written without cancellation (2c / (b + sqrt(b^2 - 4ac)) for b >= 0). More joints:
+    M = L L^T and the symmetric eigenvalues of L^-1 K L^-T, which is the same generalised
+    problem in a form numpy evaluates for the whole stack at once. K_eff may be one matrix
+    or one per mass matrix.
     """
     M = np.asarray(M_batch, dtype=float)
     K = np.asarray(K_eff, dtype=float)
+    if M.shape[-1] == 2:
+        K = np.broadcast_to(K, M.shape)
+        m11, m12, m21, m22 = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
+        k11, k12, k21, k22 = K[..., 0, 0], K[..., 0, 1], K[..., 1, 0], K[..., 1, 1]
+        a = m11 * m22 - m12 * m21
+        b = k11 * m22 + k22 * m11 - k12 * m21 - k21 * m12
+        c = k11 * k22 - k12 * k21
+        disc = np.sqrt(np.maximum(b * b - 4.0 * a * c, 0.0))
+        # roots (b -+ disc) / 2a; the smaller one without cancellation for either sign of b
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(b >= 0.0, 2.0 * c / (b + disc), (b - disc) / (2.0 * a))
     L = np.linalg.cholesky(M)
     X = np.linalg.solve(L, np.broadcast_to(K, M.shape))
     A = np.linalg.solve(L, np.swapaxes(X, -1, -2))

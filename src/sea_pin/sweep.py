@@ -559,6 +559,16 @@ def _assemble(base: Experiment, k1: FloatArray, k2: FloatArray,
                        experiment=base.to_dict(), engine=engine, trajectories=trajectories)
 
 
+def balanced_batch_size(points: int, workers: int, largest: int = 512) -> int:
+    """Batch size that splits ``points`` into a multiple of ``workers`` equal batches.
+
+    Every worker then gets the same share, and no batch exceeds ``largest`` points (a
+    finished batch is what an interrupted sweep keeps).
+    """
+    rounds = -(-points // (workers * largest))
+    return max(1, -(-points // (workers * rounds)))
+
+
 # ------------------------------------------------------------------------ CLI hooks
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin sweep``."""
@@ -575,7 +585,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--amplitude", type=float, default=None,
                         help="amplitude trigger of the excite phase [rad]")
     parser.add_argument("--duration", type=float, default=None, help="run length [s]")
-    parser.add_argument("--batch-size", type=int, default=256, help="points per batch")
+    parser.add_argument("--batch-size", type=int, default=None,
+                        help="points per batch (default: 256; with --workers N the grid split "
+                             "into equal batches of at most 512 points, a multiple of N of them)")
 
 
 def experiment_from_args(args: argparse.Namespace) -> Experiment:
@@ -618,9 +630,13 @@ def run(args: argparse.Namespace) -> int:
                                      "'sea_pin[dask]'") from exc
         client = Client(args.scheduler)
         executor = client.get_executor()
+    batch_size = args.batch_size
+    if batch_size is None:
+        batch_size = 256 if args.workers is None else balanced_batch_size(k1.size * k2.size,
+                                                                          args.workers)
     try:
         result = run_sweep(base, k1, k2, engine=args.engine, executor=executor, out_dir=args.out,
-                           resume=args.resume, batch_size=args.batch_size)
+                           resume=args.resume, batch_size=batch_size)
     finally:
         if client is not None:
             client.close()
@@ -641,6 +657,7 @@ def run(args: argparse.Namespace) -> int:
 __all__ = [
     "SweepResult",
     "add_arguments",
+    "balanced_batch_size",
     "check_sweep_experiment",
     "parse_grid",
     "run",
