@@ -4,8 +4,8 @@ W1: one paper-hw run, 20 s at 1 kHz closed loop: the reference path (run_experim
     batched engine with a batch of one, and the per-step loop of baseline.py.
 W2: the 36 x 36 sweep over [100, 800]^2 on paper-sim, 10 s per point at 1 kHz, through
     ``run_sweep`` (the batched engine) in one process and over two worker processes,
-    against the baseline on a few random grid points, per system-step; then the peak
-    memory of the sweep.
+    against the baseline (and the reference path) on a few random grid points, per
+    system-step; and the peak memory of the sweep.
 
 Every ratio divides two medians measured in the same run of this script.
 
@@ -82,22 +82,30 @@ def w2(repeats, stride, workers, baseline_points):
           f"1 kHz per point, {exp.substeps} plant substeps (the finest of the grid); baseline on "
           f"{baseline_points} random grid points; sweeps: median of {repeats}")
     rng = np.random.default_rng(0)
-    per_step = []
+    per_step: dict[str, list[float]] = {"baseline": [], "reference": []}
     for i, j in rng.integers(0, 36, size=(baseline_points, 2)):
         e = exp.replace(sea={"stiffness": [float(full[i]), float(full[j])]})
-        t0 = time.perf_counter()
-        run_baseline(e)
-        per_step.append((time.perf_counter() - t0) / steps)
-    base = statistics.median(per_step)
-    rows = [["baseline per-step loop", f"{base * steps:.2f} / point", f"{base * 1e6:.1f}", "1.0×"]]
+        for key, fn in (("baseline", run_baseline), ("reference", run_experiment)):
+            t0 = time.perf_counter()
+            fn(e)
+            per_step[key].append((time.perf_counter() - t0) / steps)
+    base = statistics.median(per_step["baseline"])
+    ref = statistics.median(per_step["reference"])
+    rows = [["baseline per-step loop", f"{base * steps:.2f} / point", f"{base * 1e6:.1f}", "1.0×"],
+            ["reference `run_experiment`, point by point", f"{ref * steps:.2f} / point",
+             f"{ref * 1e6:.1f}", f"{base / ref:.1f}×"]]
     statuses = None
 
     def sweep(executor=None):
         batch = points if executor is None else -(-points // workers)
         return run_sweep(exp, k, k, executor=executor, progress=False, batch_size=batch)
 
-    # one process; its peak traced memory is measured in a separate (untimed) run below
+    # one process, with tracemalloc on (numpy reports its buffers; <1 % overhead here)
+    tracemalloc.start()
     t1, res = timed(sweep, 1)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     rows.append(["batched `run_sweep`, 1 process (1 run)", f"{t1:.1f}",
                  f"{t1 / (points * steps) * 1e6:.2f}", f"{base * points * steps / t1:.1f}×"])
     if workers > 1:
@@ -108,11 +116,6 @@ def w2(repeats, stride, workers, baseline_points):
     statuses = {s: int(np.sum(res.status == s)) for s in ("ok", "limit", "diverged", "failed")}
     table(["method", "wall [s]", "µs/system-step", "ratio"], rows)
     print(f"statuses {statuses}")
-    tracemalloc.start()
-    sweep()
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"peak memory of the {points}-point sweep in one process: {peak / 2**20:.1f} MiB traced "
           f"(tracemalloc), process max RSS {rss:.0f} MiB; worker max RSS {child:.0f} MiB")

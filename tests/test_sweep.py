@@ -214,3 +214,18 @@ def test_balanced_batch_size_splits_the_grid_evenly(points, workers):
     # at most `rounds` batches per worker, and the batches are as large as they need to be
     assert batches <= workers * rounds
     assert size <= -(-points // (workers * rounds))
+
+
+def test_cli_workers_equal_the_local_sweep(base, local, tmp_path):
+    # `sea-pin sweep --workers 2`: a process pool with balanced batches, same bits as local
+    parser = argparse.ArgumentParser()
+    sweep_mod.add_arguments(parser)
+    base.to_toml(tmp_path / "base.toml")
+    args = parser.parse_args([str(tmp_path / "base.toml"), "--k1", "300:600:2", "--k2",
+                              "350:650:2", "--out", str(tmp_path / "out"), "--workers", "2"])
+    assert args.batch_size is None
+    parsed = sweep_mod.experiment_from_args(args)
+    assert parsed.resolved_schedule() == base.resolved_schedule()
+    assert parsed.resolved_seed() == base.resolved_seed()
+    assert sweep_mod.run(args) == 0
+    _assert_same(SweepResult.load(tmp_path / "out"), local)

@@ -582,7 +582,8 @@ class _Group:
         dddelta = (dtau - K * ddelta) / D
         return {"q_d": q, "dq_d": dq, "theta_d": q + delta, "dtheta_d": dq + ddelta,
                 "ff": self.Bm[:, None] * (ddq + dddelta) + tau,
-                "amp": _amplitude(q - self.q_star[:, None], dq, self.lam, self.w, xi)}
+                # the generator's recorded amplitude max_i a_i (envelope at the current xi)
+                "amp": np.max(_envelope(q - self.q_star[:, None], dq, self.lam, xi), axis=0)}
 
     def _torque_rate(self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray,
                      tau_head: FloatArray | None) -> tuple[FloatArray, FloatArray]:
@@ -812,20 +813,6 @@ class _Group:
                                      **{k: np.ascontiguousarray(v[:, :, b].T) for k, v in traj.items()}}
             out.append(rec)
         return out
-
-
-def _amplitude(e: FloatArray, de: FloatArray, lam: FloatArray, w: FloatArray, xi: FloatArray
-               ) -> FloatArray:
-    """Per-system max_i a_i of the desired motion (the generator's recorded amplitude).
-
-    :func:`sea_pin.schedule.envelope_amplitude` with one xi per system: the envelope
-    sqrt(e^2 + ((de + xi w e) / w_d)^2) for 0 < |xi| < 1, else sqrt(e^2 + de^2 / lambda0).
-    """
-    plain = np.sqrt(e * e + de * de / lam)
-    use = (xi != 0.0) & (np.abs(xi) < 1.0)
-    x = np.where(use, xi, 0.0)
-    z = (de + x * w * e) / (w * np.sqrt(1.0 - x * x))
-    return np.max(np.where(use, np.sqrt(e * e + z * z), plain), axis=0)
 
 
 def _divergence(xb: FloatArray, t: float, n: int) -> SeaPinError:
