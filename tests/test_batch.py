@@ -146,3 +146,81 @@ def test_results_do_not_depend_on_the_time_chunks(monkeypatch):
     alone = run_batch(base, ks[1:2], num_threads=1)[0]
     assert {k: alone[k] for k in ("alpha", "beta", "final_state")} == \
         {k: ref[1][k] for k in ("alpha", "beta", "final_state")}
+
+
+def test_generator_failure_wins_over_an_earlier_plant_divergence(monkeypatch):
+    # the reference runs the whole generator before the plant, so a generator failure (here
+    # the excite phase giving up at 0.3 s) is reported even though the plant diverges at
+    # ~0.03 s; the batch must not depend on which time chunk each event falls in
+    import sea_pin.batch as batch
+
+    base = Experiment(robot="paper-sim", duration=0.4, sea={"motor_inertia": 1e-3, "kd": 10.0},
+                      schedule=DampingSchedule((Phase("excite", -0.05, until_amplitude=0.5,
+                                                      max_duration=0.3),
+                                                Phase("sustain", 0.0, periods=2.0),
+                                                Phase("stop", 0.3))))
+    ref = run_point_reference(base, [400.0, 400.0])[0]
+    assert ref["status"] == "failed" and "waited" in ref["reason"]
+    monkeypatch.setattr(batch, "CHUNK_SYSTEM_SAMPLES", 1)  # chunks of 8 samples
+    for ks in ([[400.0, 400.0]], [[400.0, 400.0], [300.0, 300.0]]):
+        rec = run_batch(base, ks, num_threads=1)[0]
+        assert rec["status"] == "failed" and rec["reason"] == ref["reason"]
+
+
+def test_points_failing_in_set_up_do_not_stop_the_batch():
+    # a 0.15 s sustain phase is shorter than the quarter-period ramp of the soft point only
+    schedule = DampingSchedule((Phase("excite", -0.3, until_amplitude=0.1),
+                                Phase("sustain", 0.0, duration=0.15), Phase("stop", 0.3)))
+    base = Experiment(robot="paper-sim", duration=1.5, schedule=schedule)
+    ks = np.array([[400.0, 400.0], [60.0, 60.0]])
+    recs = run_batch(base, ks, num_threads=1)
+    refs = [run_point_reference(base, k)[0] for k in ks]
+    assert [r["status"] for r in refs] == ["ok", "failed"]
+    _compare(recs[0], refs[0])
+    assert recs[1]["status"] == "failed" and recs[1]["reason"] == refs[1]["reason"]
+    assert recs[1]["lambda0"] == pytest.approx(refs[1]["lambda0"], rel=1e-12)
+    # ur5 with a stiffness that cannot hold q* against gravity (fails in shaping)
+    ur5 = Experiment(robot="ur5", duration=0.3, substeps=4)
+    k0 = ur5.load_robot().params.stiffness
+    recs = run_batch(ur5, [k0, 0.01 * k0])
+    refs = [run_point_reference(ur5, k)[0] for k in (k0, 0.01 * k0)]
+    assert [r["status"] for r in recs] == [r["status"] for r in refs] == ["ok", "failed"]
+    assert recs[1]["reason"] == refs[1]["reason"]
+
+
+def test_explicit_lambda0_is_used():
+    base = Experiment(robot="paper-sim", duration=2.0, lambda0=300.0,
+                      schedule=DampingSchedule.excite_sustain_stop(amplitude=0.2, sustain_periods=2))
+    ks = np.array([[400.0, 400.0], [250.0, 650.0]])
+    for rec, k in zip(run_batch(base, ks, num_threads=1), ks, strict=True):
+        ref = run_point_reference(base, k)[0]
+        assert ref["lambda0"] == 300.0
+        _compare(rec, ref)
+
+
+def test_generator_divergence_is_reported_at_the_same_step_by_every_path():
+    # xi = -30 without a trigger: dq_d passes the 1e6 bound after ~20 ms
+    base = Experiment(robot="paper-sim", duration=1.0, schedule=DampingSchedule.constant(-30.0))
+    ref = run_point_reference(base, [400.0, 400.0])[0]
+    when = re.search(r"generator diverged at t=([0-9.]+) s", ref["reason"])
+    assert when is not None and 0.0 < float(when.group(1)) < 1.0
+    rec = run_batch(base, [[400.0, 400.0]], num_threads=1)[0]
+    assert rec["status"] == "failed"
+    assert rec["reason"].split("q_d=")[0] == ref["reason"].split("q_d=")[0]  # time and bound
+    from sea_pin import TrajectoryGenerator, shape_robot
+
+    robot = base.load_robot()
+    gen = TrajectoryGenerator(robot, shape_robot(robot), base.resolved_schedule(),
+                              base.resolved_seed())
+    with pytest.raises(ConfigurationError, match=f"diverged at t={when.group(1)} s"):
+        gen.run(1.0, robot.params.dt, general=True)
+
+
+def test_kept_trajectory_of_a_point_that_never_sustains_has_times():
+    base = Experiment(robot="paper-sim", duration=0.5,
+                      schedule=DampingSchedule.excite_sustain_stop(amplitude=0.3))
+    rec = run_batch(base, [[400.0, 400.0]], keep_trajectories=True)[0]
+    assert rec["status"] == "ok"
+    traj = rec["trajectory"]
+    assert set(traj) == {"t", "q", "dq", "theta", "dtheta", "tau_m"}
+    np.testing.assert_allclose(traj["t"], np.arange(501) * 1e-3, rtol=0, atol=1e-15)

@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike
 from ._validation import FloatArray
 from .errors import ConfigurationError, ParameterError, SeaPinError
 from .experiment import Experiment, auto_substeps
+from .generator import generator_diverged, generator_divergence
 from .model import SeaRobot
 from .plant import DIVERGENCE_BOUND
 from .schedule import DampingSchedule, ScheduleState, ramp_transition
@@ -296,7 +297,8 @@ def run_batch(
             rb = robot.with_stiffness(k)
             rate = float(np.max(rb.params.stiffness / rb.params.damping))
             m = max(1, math.ceil(dt * rate / 0.5 - 1e-12))
-            substeps = (auto_substeps(rb, shape_robot(rb, mode=base.mode)) if base.substeps is None
+            substeps = (auto_substeps(rb, shape_robot(rb, mode=base.mode, lambda0=base.lambda0))
+                        if base.substeps is None
                         else int(base.substeps))
         except SeaPinError as exc:
             records[b] = failed_point(k, exc)
@@ -329,27 +331,38 @@ class _Group:
         self.dt = dt = robot.params.dt
         self.schedule = schedule = base.resolved_schedule()
         self.records: list[dict[str, Any] | None] = [None] * nb
-        self.alive = np.ones(nb, dtype=bool)
-        self.lam = np.empty(nb)
-        self.states: list[ScheduleState] = []
+        # A generator (or set-up) failure ends a system at once and wins, as on the reference
+        # path, which runs the whole generator before the plant. A plant divergence only stops
+        # its plant: the record waits in `diverged` in case the generator fails later.
+        self.gen_alive = np.ones(nb, dtype=bool)
+        self.alive = np.ones(nb, dtype=bool)  # generator and plant
+        self.diverged: dict[int, dict[str, Any]] = {}
+        self.lam = np.ones(nb)  # placeholders stay for systems that fail in set-up
+        self.states: list[ScheduleState | None] = []
         v0 = np.zeros((n, nb))
-        self.K_eff = np.empty((nb, n, n))
-        self.margins = np.empty(nb)
+        self.K_eff = np.broadcast_to(np.eye(n), (nb, n, n)).copy()
+        self.margins = np.full(nb, np.nan)
         seed = base.resolved_seed()
-        pending: list[tuple[int, SeaPinError]] = []
+        setup_failures: list[tuple[int, SeaPinError, float]] = []
         for b, rb in enumerate(robots):
-            sh = shape_robot(rb, mode=base.mode)
+            lam = float("nan")
+            try:
+                sh = shape_robot(rb, mode=base.mode, lambda0=base.lambda0)
+                lam = sh.lambda0
+                state = schedule.start(n, sh.lambda0)
+                v = seed.velocity(sh)
+            except SeaPinError as exc:
+                self.states.append(None)
+                setup_failures.append((b, exc, lam))
+                continue
             self.lam[b] = sh.lambda0
             self.K_eff[b] = sh.K_eff
             self.margins[b] = float(np.min(motor_loop_margin(
                 rb.params.kp, rb.params.motor_inertia, float(sh.eigenvalues[-1]))))
-            self.states.append(schedule.start(n, sh.lambda0))
-            try:
-                v0[:, b] = seed.velocity(sh)
-            except SeaPinError as exc:
-                pending.append((b, exc))
-        for b, err in pending:
-            self.fail(b, err)
+            self.states.append(state)
+            v0[:, b] = v
+        for b, err, lam in setup_failures:
+            self.fail(b, err, lam)
 
         def stack(name: str) -> FloatArray:
             return np.stack([np.asarray(getattr(rb.params, name), float) for rb in robots], axis=1)
@@ -381,7 +394,7 @@ class _Group:
         self.win_known = np.zeros(nb, dtype=bool)
         if self.sustain_k is None:
             for b in range(nb):
-                self.win[b] = _window(0.0, self.t_end, 0.0, self.states[b].period, self.t_end)
+                self.win[b] = _window(0.0, self.t_end, 0.0, float(self.sched.period[b]), self.t_end)
             self.win_known[:] = True
         self.acc = {k: np.zeros(nb) for k in ("num_a", "den_a", "num_b", "energy", "energy_abs")}
         self.win_first = np.full(nb, np.nan)
@@ -400,12 +413,28 @@ class _Group:
                                                                   "tau_m")}
 
     # ------------------------------------------------------------------ helpers
-    def fail(self, b: int, exc: SeaPinError) -> None:
-        """Mark system b failed with ``exc`` (the first failure wins)."""
+    def fail(self, b: int, exc: SeaPinError, lam: float | None = None) -> None:
+        """Mark system b failed in set-up or in its generator (the first such failure wins)."""
+        if self.gen_alive[b]:
+            from .sweep import failed_point
+
+            self.records[b] = failed_point(self.robots[b].params.stiffness, exc,
+                                           self.lam[b] if lam is None else lam)
+            self.gen_alive[b] = self.alive[b] = False
+            self.diverged.pop(b, None)
+
+    def _state(self, b: int) -> ScheduleState:
+        """System b's schedule state (every system that passed set-up has one)."""
+        state = self.states[b]
+        assert state is not None, b
+        return state
+
+    def plant_diverged(self, b: int, exc: SeaPinError) -> None:
+        """Stop system b's plant; its record is ``exc`` unless its generator fails later."""
         if self.alive[b]:
             from .sweep import failed_point
 
-            self.records[b] = failed_point(self.robots[b].params.stiffness, exc, self.lam[b])
+            self.diverged[b] = failed_point(self.robots[b].params.stiffness, exc, self.lam[b])
             self.alive[b] = False
 
     def rnea(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
@@ -464,7 +493,7 @@ class _Group:
         n, nb, m, dt = self.n, self.nb, self.m, self.dt
         h = dt / m
         hs = h / 6.0
-        sched, alive = self.sched, self.alive
+        sched, alive = self.sched, self.gen_alive
         SQ = np.empty((n, G, m, 4, nb))
         SV = np.empty_like(SQ)
         SA = np.empty_like(SQ)
@@ -497,14 +526,12 @@ class _Group:
                 q = q + hs * (dq + 2 * v2 + 2 * v3 + v4)
                 dq = dq + hs * (a1 + 2 * a2 + 2 * a3 + a4)
             t_n = (k0 + c + 1) * dt
-            bad = alive & ~(np.all(np.isfinite(q), axis=0) & np.all(np.isfinite(dq), axis=0))
+            bad = alive & generator_diverged(q - self.q_star, dq)
             for b in np.flatnonzero(bad).tolist():
-                self.fail(b, ConfigurationError(
-                    f"the trajectory generator diverged at t={t_n:.4g} s (q_d={q[:, b].tolist()}); "
-                    "reduce |xi| or the amplitude target"))
+                self.fail(b, generator_divergence(t_n, q[:, b]))
             cand, amp = sched.step_boundary(t_n, q - self.q_star, dq, alive)
             for b in np.flatnonzero(cand).tolist():
-                st = self.states[b]
+                st = self._state(b)
                 try:
                     if st.advance(t_n, float(amp[b])):
                         sched.sync(b, st)
@@ -528,7 +555,7 @@ class _Group:
         """System b switched phase at sample j: fix its evaluation window on entering sustain."""
         if self.sustain_k is None or self.sched.index[b] != self.sustain_k or self.win_known[b]:
             return
-        st = self.states[b]
+        st = self._state(b)
         t_s = j * self.dt
         end = _sustain_end(self.schedule.phases[self.sustain_k],
                            self.sustain_k + 1 == len(self.names), t_s, st.period, self.dt, j,
@@ -597,7 +624,7 @@ class _Group:
             dtau = np.zeros_like(tau)
             model, data = self.model, self.data
             for c in range(q.shape[1]):
-                for b in np.flatnonzero(self.alive).tolist():
+                for b in np.flatnonzero(self.gen_alive).tolist():
                     qb, vb, ab = q[:, c, b], dq[:, c, b], ddq[:, c, b]
                     dq_, dv_, M = pin.computeRNEADerivatives(model, data, qb, vb, ab)
                     M = np.triu(M) + np.triu(M, 1).T
@@ -673,7 +700,7 @@ class _Group:
             bad = self.alive & ~np.all(np.abs(flat) < DIVERGENCE_BOUND, axis=0)
             if bad.any():
                 for b in np.flatnonzero(bad).tolist():
-                    self.fail(b, _divergence(flat[:, b], (k + 1) * dt, n))
+                    self.plant_diverged(b, _divergence(flat[:, b], (k + 1) * dt, n))
                 for j in range(4):
                     x[j] = np.where(self.alive, x[j], self.q_star if j in (0, 2) else 0.0)
         self._metrics(k0, XS, TM)
@@ -770,11 +797,14 @@ class _Group:
             if self.records[b] is not None:
                 out.append(self.records[b])  # type: ignore[arg-type]
                 continue
+            if b in self.diverged:
+                out.append(self.diverged[b])
+                continue
             if not self.win_known[b]:
                 # never reached the sustain phase: the reference evaluates the whole run
                 ref_rec, res = run_point_reference(self.base, stiffness, self.robot, self.keep)
                 if res is not None:
-                    ref_rec["trajectory"] = {k: res.arrays()[k] for k in self.traj}
+                    ref_rec["trajectory"] = {k: res.arrays()[k] for k in ("t", *self.traj)}
                 out.append(ref_rec)
                 continue
             if self.win_count[b] < 2:
@@ -803,7 +833,7 @@ class _Group:
                 "status": status,
                 "reason": "" if status == "ok" else "limits exceeded: " + ", ".join(exceeded),
                 "window": [float(self.win[b, 0]), float(self.win[b, 1])],
-                "phases": [list(s) for s in self.states[b].phase_spans(self.t_end)],
+                "phases": [list(s) for s in self._state(b).phase_spans(self.t_end)],
                 "motor_loop_margin": float(self.margins[b]),
                 "final_state": [float(v) for v in final[:, b]],
                 "motor_energy_abs": float(self.acc["energy_abs"][b]),

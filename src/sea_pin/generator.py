@@ -29,8 +29,28 @@ from ._validation import FloatArray, as_vector
 from .errors import ConfigurationError, ParameterError
 from .model import SeaRobot
 from .motor_filter import MotorFilter
+from .plant import DIVERGENCE_BOUND
 from .schedule import DampingSchedule, ScheduleState, envelope_amplitude
 from .shaping import Shaping, intrinsic_modes
+
+
+def generator_diverged(e: FloatArray, de: FloatArray) -> bool | np.ndarray:
+    """Whether the desired motion has diverged: some |q_d - q*| or |dq_d| >= DIVERGENCE_BOUND.
+
+    Also true for non-finite entries. Works on (n,) vectors and, per column, on (n, B)
+    batches. A bound rather than overflow, so that every way of integrating the generator
+    (step by step, by sample maps, batched) stops at the same step.
+    """
+    ok = np.all(np.abs(e) < DIVERGENCE_BOUND, axis=0) & np.all(np.abs(de) < DIVERGENCE_BOUND, axis=0)
+    return ~ok
+
+
+def generator_divergence(t: float, q_d: FloatArray) -> ConfigurationError:
+    """The error of a generator that diverged at t (see :func:`generator_diverged`)."""
+    return ConfigurationError(
+        f"the trajectory generator diverged at t={t:.4g} s (|q_d - q*| or |dq_d| reached "
+        f"{DIVERGENCE_BOUND:g}; q_d={np.asarray(q_d).tolist()}); reduce |xi| or the amplitude target"
+    )
 
 
 @dataclass(frozen=True)
@@ -331,11 +351,8 @@ class TrajectoryGenerator:
                 break
             for s in range(m):
                 q, dq, delta = self._rk4(sched, t + s * h, h, q, dq, delta)
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
-                raise ConfigurationError(
-                    f"the trajectory generator diverged at t={t + dt:.4g} s (q_d={q.tolist()}); "
-                    "reduce |xi| or the amplitude target"
-                )
+            if generator_diverged(q - self.q_star, dq):
+                raise generator_divergence(t + dt, q)
             trig[k + 1] = sched.trigger_amplitude(q - self.q_star, dq, (k + 1) * dt, self.per_mode)
             sched.advance((k + 1) * dt, float(trig[k + 1]))
         return self._trajectory(sched, dt, out, delta_k, ddtau, trig, phase)
@@ -393,11 +410,8 @@ class TrajectoryGenerator:
                 G.append(Gj)
             used[k] = j
             E = P[j].dot(E)
-            if not np.isfinite(E).all():
-                raise ConfigurationError(
-                    f"the trajectory generator diverged at t={t + dt:.4g} s "
-                    f"(q_d={(self.q_star + E[0]).tolist()}); reduce |xi| or the amplitude target"
-                )
+            if generator_diverged(E[0], E[1]):
+                raise generator_divergence(t + dt, self.q_star + E[0])
             t1 = (k + 1) * dt
             if sched.phase.until_amplitude is not None:
                 trig[k + 1] = sched.trigger_amplitude(E[0], E[1], t1)

@@ -143,7 +143,7 @@ def run_point_reference(base: Experiment, stiffness: ArrayLike, robot: Any = Non
             res = run_experiment(exp, robot=rk)
     except SeaPinError as exc:
         try:
-            lam = shape_robot(rk, mode=base.mode).lambda0
+            lam = shape_robot(rk, mode=base.mode, lambda0=base.lambda0).lambda0
         except (SeaPinError, UnboundLocalError):
             lam = float("nan")
         return failed_point(k, exc, lam), None
