@@ -4,7 +4,7 @@ Same numerics as the reference path (:func:`sea_pin.experiment.run_experiment`):
 generator's RK4 with the same substeps rule (h K/D <= 0.5), the amplitude trigger at step
 boundaries, the PD controller with zero-order hold plus the feed-forward ("continuous",
 "average" or "sample") at the RK4 stage times as in
-:func:`sea_pin.experiment.feedforward_stages`, and the RK4 plant with the same substeps.
+:func:`sea_pin.experiment.stage_feedforward`, and the RK4 plant with the same substeps.
 The systems share one Pinocchio model (only K differs); K, D, B, lambda0 and the schedule
 state are per-system arrays of shape (B,) or (n, B).
 
@@ -43,11 +43,11 @@ from numpy.typing import ArrayLike
 
 from ._validation import FloatArray
 from .errors import ConfigurationError, ParameterError, SeaPinError
-from .experiment import Experiment, auto_substeps
+from .experiment import Experiment, auto_substeps, stage_feedforward
 from .generator import generator_diverged, generator_divergence
 from .model import SeaRobot
 from .plant import DIVERGENCE_BOUND
-from .schedule import DampingSchedule, ScheduleState, ramp_transition
+from .schedule import DampingSchedule, ScheduleState, envelope_amplitude, ramp_transition
 from .shaping import first_eigenvalue_batch, motor_loop_margin, shape_robot
 
 #: Pinocchio threads used by default. One: on the 2-core target machine two OpenMP threads
@@ -191,7 +191,7 @@ class _Schedule:
                     ee, dd = (Phi[:, 0, 0] * ee + Phi[:, 0, 1] * dd,
                               Phi[:, 1, 0] * ee + Phi[:, 1, 1] * dd)
                     xi = np.full(idx.shape, float(self.xis[p + 1]))
-                a = np.max(_envelope(ee, dd, lam0, xi), axis=0)
+                a = np.max(envelope_amplitude(ee, dd, 0.0, lam0, xi), axis=0)
                 amp[idx] = a
                 growing = float(self.xis[p]) < 0
                 done = a >= ph.until_amplitude if growing else a <= ph.until_amplitude
@@ -207,16 +207,6 @@ class _Schedule:
         self.has_from[b] = state.xi_from is not None
         if state.xi_from is not None:
             self.xi_from[b] = float(np.asarray(state.xi_from)[0])
-
-
-def _envelope(e: FloatArray, de: FloatArray, lam0: FloatArray, xi: FloatArray) -> FloatArray:
-    """:func:`sea_pin.schedule.envelope_amplitude` with one lambda0 and xi per system (column)."""
-    plain = np.sqrt(e * e + de * de / lam0)
-    use = (xi != 0.0) & (np.abs(xi) < 1.0)
-    x = np.where(use, xi, 0.0)
-    w0 = np.sqrt(lam0)
-    z = (de + x * w0 * e) / (w0 * np.sqrt(1.0 - x * x))
-    return np.where(use, np.sqrt(e * e + z * z), plain)
 
 
 def _sustain_end(phase: Any, is_last: bool, t_s: float, period: float, dt: float,
@@ -388,7 +378,6 @@ class _Group:
         self.dq = v0
         xi0, _ = self.sched.xi(0.0)
         self.delta = self.rnea(self.q, self.dq, self.accel(self.q, self.dq, xi0)) / self.K
-        self.k_gen = 0
         # accumulators
         self.win = np.full((nb, 2), np.nan)
         self.win_known = np.zeros(nb, dtype=bool)
@@ -610,7 +599,7 @@ class _Group:
         return {"q_d": q, "dq_d": dq, "theta_d": q + delta, "dtheta_d": dq + ddelta,
                 "ff": self.Bm[:, None] * (ddq + dddelta) + tau,
                 # the generator's recorded amplitude max_i a_i (envelope at the current xi)
-                "amp": np.max(_envelope(q - self.q_star[:, None], dq, self.lam, xi), axis=0)}
+                "amp": np.max(envelope_amplitude(q, dq, self.q_star[:, None], self.lam, xi), axis=0)}
 
     def _torque_rate(self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray,
                      tau_head: FloatArray | None) -> tuple[FloatArray, FloatArray]:
@@ -647,10 +636,10 @@ class _Group:
         n, nb, dt, S, T = self.n, self.nb, self.dt, self.substeps, self.T
         C = k1 - k0
         des = self.des  # index 0 = sample k0 - 1, 1 = k0, ...
-        ff = des["ff"]
-        J = 2 * S + 1
-        u = (np.arange(J) / (2.0 * S))[:, None, None]
-        mode = self.base.feedforward
+        # the feed-forward at the RK4 stage times of samples k0 .. k1-1, (C, 2S+1, n, B)
+        first = 1 if k0 == 0 else 0  # des row 0 is a placeholder before the run's first sample
+        ff = stage_feedforward(np.moveaxis(des["ff"][:, first:], 1, 0), self.base.feedforward, S)
+        ff = ff[1 - first : 1 - first + C]
         XS = np.empty((C, 4, n, nb))
         TM = np.empty((C, n, nb))
         K, Dm, Bm, kp, kd = self.K, self.D, self.Bm, self.kp, self.kd
@@ -671,16 +660,7 @@ class _Group:
         for c in range(C):
             k = k0 + c
             i = c + 1  # index of sample k in des
-            cur = ff[:, i]
-            if k + 1 >= T or mode == "sample":
-                stages = [cur] * J
-            elif mode == "average":
-                stages = [0.5 * (cur + ff[:, i + 1])] * J
-            elif k == 0:
-                stages = list((1.0 - u) * cur + u * ff[:, i + 1])
-            else:
-                stages = list(0.5 * u * (u - 1.0) * ff[:, i - 1] + (1.0 - u * u) * cur
-                              + 0.5 * u * (u + 1.0) * ff[:, i + 1])
+            stages = ff[c]
             th, dth = x[2], x[3]
             # eq. (19): PD on the state sampled at t_k (held), plus the feed-forward
             pd = Bm * 0.0 - kp * (th - des["theta_d"][:, i]) - kd * (dth - des["dtheta_d"][:, i]) + 0.0

@@ -113,7 +113,7 @@ class Experiment:
         initial_q: Passive runs: initial link positions (default q*).
         initial_theta: Passive runs: initial motor positions (default 0, or theta* with gravity).
         feedforward: How the controller applies its feed-forward: "continuous", "average" or
-            "sample" (see :func:`feedforward_stages`).
+            "sample" (see :func:`stage_feedforward`).
     """
 
     robot: str = "paper-sim"
@@ -392,7 +392,7 @@ def atomic_write(path: Path, write: Any) -> None:
 
 
 # ---------------------------------------------------------------------- running
-#: Feed-forward modes of the sampled controller (see :func:`feedforward_stages`).
+#: Feed-forward modes of the sampled controller (see :func:`stage_feedforward`).
 FEEDFORWARD_MODES = ("continuous", "average", "sample")
 
 
@@ -406,8 +406,18 @@ def feedforward_stages(
 ) -> FloatArray:
     """Feed-forward B ddtheta_d + tau_v (eq. 19-20) at the RK4 stage times, shape (T, 2m+1, n).
 
-    Row k, column j is the feed-forward applied at t_k + u_j dt (:func:`stage_fractions`).
-    The PD part of eq. (19) is always sampled at t_k and held; the feed-forward is
+    Row k, column j is the feed-forward applied at t_k + u_j dt (:func:`stage_fractions`);
+    see :func:`stage_feedforward` for the ``feedforward`` modes.
+    """
+    ff = robot.params.motor_inertia * desired.ddtheta_d + desired.tau_d
+    return stage_feedforward(ff, feedforward, substeps)
+
+
+def stage_feedforward(ff: FloatArray, feedforward: str, substeps: int) -> FloatArray:
+    """Sampled feed-forward ff (T, ...) at the RK4 stage times, shape (T, 2m+1, ...).
+
+    Row 0 is the run's first sample and row T-1 its last. The PD part of eq. (19) is always
+    sampled at t_k and held; the feed-forward is
 
     * ``"continuous"`` (default): a continuous signal, as from an inner current loop fed with
       the precomputed trajectory, here the quadratic through the samples k-1, k, k+1 (linear
@@ -416,24 +426,25 @@ def feedforward_stages(
     * ``"average"``: held at its trapezoidal mean over [t_k, t_k+1] (a ZOH without the
       half-sample lag; ~1e-4 rad link error on paper-hw).
     * ``"sample"``: held at its value at t_k (a plain ZOH; ~4e-4 rad).
+
+    The last row is held at ff[T-1] in every mode.
     """
     if feedforward not in FEEDFORWARD_MODES:
         raise ConfigurationError(f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}")
-    ff = robot.params.motor_inertia * desired.ddtheta_d + desired.tau_d
     T = ff.shape[0]
     J = 2 * substeps + 1
     if feedforward == "sample":
-        return np.repeat(ff[:, None, :], J, axis=1)
+        return np.repeat(ff[:, None], J, axis=1)
     if feedforward == "average":
         held = np.array(ff)
         held[:-1] = 0.5 * (ff[:-1] + ff[1:])
-        return np.repeat(held[:, None, :], J, axis=1)
-    u = stage_fractions(substeps)[None, :, None]
-    out = np.repeat(ff[:, None, :], J, axis=1)
+        return np.repeat(held[:, None], J, axis=1)
+    u = stage_fractions(substeps).reshape((1, J) + (1,) * (ff.ndim - 1))
+    out = np.repeat(ff[:, None], J, axis=1)
     if T >= 2:
         out[0] = (1.0 - u[0]) * ff[0] + u[0] * ff[1]
     if T >= 3:
-        prev, cur, nxt = ff[:-2, None, :], ff[1:-1, None, :], ff[2:, None, :]
+        prev, cur, nxt = ff[:-2, None], ff[1:-1, None], ff[2:, None]
         out[1:-1] = 0.5 * u * (u - 1.0) * prev + (1.0 - u * u) * cur + 0.5 * u * (u + 1.0) * nxt
     return out
 
@@ -444,7 +455,7 @@ def simulate_closed_loop(
     """Reference closed loop: PD sampled at the rate and held, feed-forward, RK4 plant.
 
     The plant starts in the generator's initial state (q_d, dq_d, theta_d, dtheta_d)(0).
-    See :func:`feedforward_stages` for ``feedforward``.
+    See :func:`stage_feedforward` for ``feedforward``.
 
     Returns:
         ``(x, tau_m)``: states (T, 4n) at the samples and the motor torque at each sample.

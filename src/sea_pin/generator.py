@@ -420,7 +420,8 @@ class TrajectoryGenerator:
             sched.advance(t1, float(trig[k + 1]))
         # the trigger's value where no phase waited for it: the envelope at xi(t_k+1)
         rest = np.flatnonzero(~np.isnan(trig_xi))
-        trig[rest] = _max_envelope(states[rest, 0], states[rest, 1], 0.0, self.lambda0, trig_xi[rest])
+        trig[rest] = np.max(envelope_amplitude(states[rest, 0], states[rest, 1], 0.0, self.lambda0,
+                                                  trig_xi[rest, None]), axis=1)
         out = {
             "q_d": self.q_star + states[:, 0],
             "dq_d": states[:, 1],
@@ -491,7 +492,7 @@ class TrajectoryGenerator:
         T = len(q)
         return DesiredTrajectory(
             t=np.arange(T) * dt,
-            amplitude=_max_envelope(q, dq, self.q_star, self.lambda0, xi_env),
+            amplitude=np.max(envelope_amplitude(q, dq, self.q_star, self.lambda0, xi_env[:, None]), axis=1),
             trigger_amplitude=trig,
             phase_index=phase,
             phase_spans=sched.phase_spans((T - 1) * dt),
@@ -504,20 +505,3 @@ class TrajectoryGenerator:
             ddtheta_d=ddth,
             **out,
         )
-
-
-def _max_envelope(
-    q: FloatArray, dq: FloatArray, q_star: FloatArray | float, lambda0: float, xi: FloatArray
-) -> FloatArray:
-    """max_i of :func:`envelope_amplitude` (q_k, dq_k, q*, lambda0, xi_k) for every row k, (T,).
-
-    Row k is what :meth:`TrajectoryGenerator.amplitude` gives for sample k. The rows are
-    grouped by xi, so each group is one call of the scalar-xi formula.
-    """
-    out = np.empty(len(xi))
-    order = np.argsort(xi, kind="stable")
-    for rows in np.split(order, np.flatnonzero(np.diff(xi[order])) + 1):
-        if rows.size:
-            xi_k = float(xi[rows[0]])
-            out[rows] = np.max(envelope_amplitude(q[rows], dq[rows], q_star, lambda0, xi_k), axis=1)
-    return out

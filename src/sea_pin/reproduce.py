@@ -400,12 +400,7 @@ def simulation_study(
         "step_growth": step_growth(s["lambda0"], robot.params.dt),
         "xi_excite": XI_EXCITE,
         "duration": base.duration,
-        "alpha": s["alpha"],
-        "beta": _float(s["beta"]),
-        "eigenvalue_variation": s["eigenvalue_variation"],
-        "max_link_tracking_error": s["max_link_tracking_error"],
-        "max_motor_tracking_error": s["max_motor_tracking_error"],
-        "max_link_difference": _link_difference(res),
+        **_run_numbers(res),
         "max_desired_link_difference": float(np.max(np.abs(desired.q_d[:, 0]
                                                            - desired.q_d[:, 1]))),
         "feedforward": base.feedforward,
@@ -422,6 +417,19 @@ def simulation_study(
     numbers["amplitude_series"] = amplitude_series(k, amplitudes, lam, echo=echo,
                                                    known={SIM_AMPLITUDE: res})
     return res, numbers
+
+
+def _run_numbers(result: ExperimentResult) -> dict[str, float]:
+    """The embodiment and tracking numbers every reproduced run reports."""
+    s = result.summary
+    return {
+        "alpha": s["alpha"],
+        "beta": _float(s["beta"]),
+        "eigenvalue_variation": s["eigenvalue_variation"],
+        "max_link_tracking_error": s["max_link_tracking_error"],
+        "max_motor_tracking_error": s["max_motor_tracking_error"],
+        "max_link_difference": _link_difference(result),
+    }
 
 
 def _link_difference(result: ExperimentResult) -> float:
@@ -525,12 +533,7 @@ def hardware_study(*, echo: Echo | None = None) -> tuple[ExperimentResult, Any, 
         "duration": exp.duration,
         "phases": s["phases"],
         "window": list(s["window"]),
-        "alpha": s["alpha"],
-        "beta": _float(s["beta"]),
-        "eigenvalue_variation": s["eigenvalue_variation"],
-        "max_link_tracking_error": s["max_link_tracking_error"],
-        "max_motor_tracking_error": s["max_motor_tracking_error"],
-        "max_link_difference": _link_difference(res),
+        **_run_numbers(res),
         "link_amplitude": fq.amplitude.tolist(),
         "motor_amplitude": fth.amplitude.tolist(),
         "amplitude_ratio": (fth.amplitude / fq.amplitude).tolist(),

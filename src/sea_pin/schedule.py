@@ -402,7 +402,7 @@ def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: Array
 
 
 def envelope_amplitude(
-    q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float, xi: float = 0.0
+    q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: ArrayLike, xi: ArrayLike = 0.0
 ) -> FloatArray:
     r"""Per-joint oscillation amplitude of the desired motion at damping ratio xi [rad].
 
@@ -413,15 +413,22 @@ def envelope_amplitude(
     oscillator. For constant |xi| < 1 it is the exact envelope A exp(-xi omega0 t) of the damped
     one (eq. 21): it grows smoothly, where a_i grows in steps with plateaus at the turning
     points. |xi| >= 1 falls back to a_i.
+
+    ``lambda0`` and ``xi`` may be arrays that broadcast against ``q_d`` (one value per sample
+    or per system); every element gets the scalar formula's value.
     """
-    xi = float(xi)
-    if xi == 0.0 or abs(xi) >= 1.0:
-        return desired_amplitude(q_d, dq_d, q_star, lambda0)
     e = np.asarray(q_d, float) - np.asarray(q_star, float)
-    w0 = np.sqrt(lambda0)
-    wd = w0 * np.sqrt(1.0 - xi * xi)
-    z = (np.asarray(dq_d, float) + xi * w0 * e) / wd
-    return np.sqrt(e * e + z * z)
+    dq = np.asarray(dq_d, float)
+    lam = np.asarray(lambda0, float)
+    xi = np.asarray(xi, float)
+    plain = np.sqrt(e * e + dq * dq / lam)
+    damped = (xi != 0.0) & (np.abs(xi) < 1.0)
+    if not np.any(damped):
+        return plain
+    x = np.where(damped, xi, 0.0)
+    w0 = np.sqrt(lam)
+    z = (dq + x * w0 * e) / (w0 * np.sqrt(1.0 - x * x))
+    return np.where(damped, np.sqrt(e * e + z * z), plain)
 
 
 def desired_amplitude(q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float) -> FloatArray:
