@@ -18,8 +18,8 @@ import sys
 import numpy as np
 import pinocchio as pin
 
-from sea_pin.experiment import Experiment, auto_substeps
-from sea_pin.shaping import shape_robot
+from sea_pin.dynamics.shaping import shape_robot
+from sea_pin.studies.experiment import Experiment, auto_substeps
 
 
 def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
@@ -112,7 +112,7 @@ def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
 
 def check(experiment: Experiment) -> float:
     """Largest deviation of the baseline from run_experiment, relative to the state's range."""
-    from sea_pin.experiment import run_experiment
+    from sea_pin.studies.experiment import run_experiment
 
     ref = run_experiment(experiment)
     base = run_baseline(experiment)["x"]

@@ -13,9 +13,9 @@ import argparse
 import numpy as np
 from pyinstrument import Profiler
 
-from sea_pin.batch import run_batch
-from sea_pin.experiment import Experiment, run_experiment
-from sea_pin.sweep import grid_substeps
+from sea_pin.engine.batch import run_batch
+from sea_pin.studies.experiment import Experiment, run_experiment
+from sea_pin.studies.sweep import grid_substeps
 
 
 def main() -> None:

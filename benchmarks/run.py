@@ -10,7 +10,7 @@ W2: the 36 x 36 sweep over [100, 800]^2 on paper-sim, 10 s per point at 1 kHz, t
 Every ratio divides two medians measured in the same run of this script.
 
 Usage: ``python benchmarks/run.py [--repeats 3] [--stride 1] [--workers 2] [--only w1|w2]``.
-OMP_WAIT_POLICY=passive is set before Pinocchio loads (see sea_pin.batch.DEFAULT_THREADS).
+OMP_WAIT_POLICY=passive is set before Pinocchio loads (see sea_pin.engine.batch.DEFAULT_THREADS).
 """
 
 from __future__ import annotations
@@ -35,9 +35,9 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).parent))
 
 from baseline import run_baseline  # noqa: E402
-from sea_pin.batch import run_batch  # noqa: E402
-from sea_pin.experiment import Experiment, run_experiment  # noqa: E402
-from sea_pin.sweep import grid_substeps, run_sweep  # noqa: E402
+from sea_pin.engine.batch import run_batch  # noqa: E402
+from sea_pin.studies.experiment import Experiment, run_experiment  # noqa: E402
+from sea_pin.studies.sweep import grid_substeps, run_sweep  # noqa: E402
 
 
 def timed(fn, repeats):

@@ -5,11 +5,11 @@ import re
 import numpy as np
 import pytest
 
-from sea_pin.batch import batch_supported, run_batch
+from sea_pin.dynamics.schedule import DampingSchedule, Phase
+from sea_pin.engine.batch import batch_supported, run_batch
 from sea_pin.errors import ConfigurationError, ParameterError
-from sea_pin.experiment import Experiment
-from sea_pin.schedule import DampingSchedule, Phase
-from sea_pin.sweep import run_point_reference
+from sea_pin.studies.experiment import Experiment
+from sea_pin.studies.sweep import run_point_reference
 
 #: Batched vs reference: alpha, beta, final states (relative).
 RTOL = 1e-10
@@ -127,7 +127,7 @@ def test_batch_equals_reference_held_feedforward_and_step_transition(feedforward
 def test_results_do_not_depend_on_the_time_chunks(monkeypatch):
     # the engine works in time chunks; chunks of 8 samples (boundaries inside the ramps and
     # the window) give the same records, to the bit, as the default chunking
-    import sea_pin.batch as batch
+    import sea_pin.engine.batch as batch
 
     base = Experiment(robot="paper-hw", duration=1.5,
                       schedule=DampingSchedule.excite_sustain_stop(amplitude=0.1))
@@ -152,7 +152,7 @@ def test_generator_failure_wins_over_an_earlier_plant_divergence(monkeypatch):
     # the reference runs the whole generator before the plant, so a generator failure (here
     # the excite phase giving up at 0.3 s) is reported even though the plant diverges at
     # ~0.03 s; the batch must not depend on which time chunk each event falls in
-    import sea_pin.batch as batch
+    import sea_pin.engine.batch as batch
 
     base = Experiment(robot="paper-sim", duration=0.4, sea={"motor_inertia": 1e-3, "kd": 10.0},
                       schedule=DampingSchedule((Phase("excite", -0.05, until_amplitude=0.5,

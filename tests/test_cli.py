@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sea_pin.cli import main
-from sea_pin.experiment import SUMMARY_KEYS as EXPERIMENT_SUMMARY_KEYS
+from sea_pin.studies.experiment import SUMMARY_KEYS as EXPERIMENT_SUMMARY_KEYS
 
 SUMMARY_KEYS = (*EXPERIMENT_SUMMARY_KEYS, "parameters")
 CONTROLLED_ARRAYS = (

@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from sea_pin import design
-from sea_pin.design import (
+from sea_pin.cli import design as cli_design
+from sea_pin.dynamics.robots import load_robot
+from sea_pin.dynamics.schedule import DampingSchedule
+from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.laws.generator import Seed
+from sea_pin.studies import design
+from sea_pin.studies.design import (
     ideal_stiffness,
     mode_excitation_schedule,
     nearest_diagonal_stiffness,
@@ -17,11 +22,7 @@ from sea_pin.design import (
     one_mode_residual,
     optimise_stiffness,
 )
-from sea_pin.errors import ConfigurationError, ParameterError
-from sea_pin.experiment import Experiment, run_experiment
-from sea_pin.generator import Seed
-from sea_pin.robots import load_robot
-from sea_pin.schedule import DampingSchedule
+from sea_pin.studies.experiment import Experiment, run_experiment
 
 EIG_RTOL = 1e-10
 
@@ -163,20 +164,20 @@ def test_stiffness_that_cannot_hold_the_rest_configuration_does_not_count(ur5):
 
 def test_parse_bounds():
     robot = load_robot("paper-sim")
-    np.testing.assert_array_equal(design.parse_bounds(None, robot), [[100, 800], [100, 800]])
-    np.testing.assert_array_equal(design.parse_bounds("50:60,70:80", robot), [[50, 60], [70, 80]])
+    np.testing.assert_array_equal(cli_design.parse_bounds(None, robot), [[100, 800], [100, 800]])
+    np.testing.assert_array_equal(cli_design.parse_bounds("50:60,70:80", robot), [[50, 60], [70, 80]])
     with pytest.raises(ParameterError, match="expected LO:HI"):
-        design.parse_bounds("100-800", robot)
+        cli_design.parse_bounds("100-800", robot)
 
 
 def test_cli_design_writes_design_json(tmp_path, capsys):
     exp_file = tmp_path / "short.toml"
     SHORT.to_toml(exp_file)
     parser = argparse.ArgumentParser()
-    design.add_arguments(parser)
+    cli_design.add_arguments(parser)
     args = parser.parse_args([str(exp_file), "--bounds", "300:600", "--budget", "4",
                               "--grid-points", "2", "--out", str(tmp_path / "out")])
-    assert design.run(args) == 0
+    assert cli_design.run(args) == 0
     text = capsys.readouterr().out
     assert "ideal coupled stiffness K*" in text and "nearest diagonal" in text
     assert "alpha-optimal stiffness over 4 runs" in text

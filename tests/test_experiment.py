@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from sea_pin import DampingSchedule, Experiment, ExperimentResult, TrajectoryGenerator, run_experiment
+from sea_pin.dynamics.shaping import shape_robot
+from sea_pin.engine.metrics import motion_embodiment, stiffness_embodiment, sustain_window
 from sea_pin.errors import ConfigurationError
-from sea_pin.experiment import SUMMARY_KEYS, simulate_closed_loop
-from sea_pin.metrics import motion_embodiment, stiffness_embodiment, sustain_window
-from sea_pin.shaping import shape_robot
+from sea_pin.studies.experiment import SUMMARY_KEYS, simulate_closed_loop
 
 STEP_HALVING_TOL = 1e-8  # rad: max |q_h(t) - q_{h/2}(t)| over a 10 s run
 #: Reference run vs the same run on the general generator path, relative to each signal.

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
+from sea_pin.dynamics.schedule import desired_amplitude, smoothstep5
 from sea_pin.errors import ConfigurationError, ParameterError
-from sea_pin.generator import DesiredTrajectory
-from sea_pin.motor_filter import MotorFilter
-from sea_pin.schedule import desired_amplitude, smoothstep5
+from sea_pin.laws.generator import DesiredTrajectory
+from sea_pin.laws.motor_filter import MotorFilter
 
 LOCKSTEP = 1e-9  # rad
 #: Linear vs general generator path, relative to each signal's largest magnitude. Both take

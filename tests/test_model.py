@@ -6,6 +6,9 @@ import pytest
 
 from fixtures import TABLE1, planar_two_link_mass_matrix
 from sea_pin import load_robot
+from sea_pin.dynamics.model import SeaRobot
+from sea_pin.dynamics.parameters import SeaParameters
+from sea_pin.dynamics.robots import urdf_dir
 from sea_pin.errors import (
     DimensionError,
     ParameterError,
@@ -13,9 +16,6 @@ from sea_pin.errors import (
     RobotModelError,
     SeaPinError,
 )
-from sea_pin.model import SeaRobot
-from sea_pin.parameters import SeaParameters
-from sea_pin.robots import urdf_dir
 
 RTOL = 1e-12
 

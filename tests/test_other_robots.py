@@ -8,14 +8,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from sea_pin.design import mode_excitation_schedule
+from sea_pin.dynamics.model import SeaRobot
+from sea_pin.dynamics.plant import FlexibleJointPlant
+from sea_pin.dynamics.robots import load_robot
+from sea_pin.dynamics.shaping import shape_robot, two_mass_modes
 from sea_pin.errors import RobotModelError
-from sea_pin.experiment import Experiment, run_experiment
-from sea_pin.generator import Seed
-from sea_pin.model import SeaRobot
-from sea_pin.plant import FlexibleJointPlant
-from sea_pin.robots import load_robot
-from sea_pin.shaping import shape_robot, two_mass_modes
+from sea_pin.laws.generator import Seed
+from sea_pin.studies.design import mode_excitation_schedule
+from sea_pin.studies.experiment import Experiment, run_experiment
 
 REST_DRIFT = 1e-9  # [rad] over 5 s
 ENERGY_DRIFT = 1e-6  # relative, over 5 s

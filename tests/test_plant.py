@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from sea_pin import DivergenceError, FlexibleJointPlant, load_robot
-from sea_pin.experiment import Experiment, auto_substeps, run_experiment
-from sea_pin.shaping import shape_robot
+from sea_pin.dynamics.shaping import shape_robot
+from sea_pin.studies.experiment import Experiment, auto_substeps, run_experiment
 
 ENERGY_DRIFT = 1e-6  # relative, over 10 s at the default step (1 kHz, auto_substeps)
 #: advance_stages (precomputed affine maps) vs the plain RK4 formulas, relative to the state.

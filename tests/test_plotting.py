@@ -1,4 +1,4 @@
-"""Figures of sea_pin.plotting: axes, data and files; matplotlib stays out of ``import sea_pin``."""
+"""Figures of sea_pin.views.plotting: axes, data and files; matplotlib stays out of ``import sea_pin``."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from sea_pin import plotting
 from sea_pin.errors import ConfigurationError, DimensionError
-from sea_pin.experiment import Experiment, run_experiment
+from sea_pin.studies.experiment import Experiment, run_experiment
+from sea_pin.views import plotting
 
 
 @pytest.fixture(scope="module")
@@ -140,6 +140,6 @@ def test_save_figure_writes_png_at_the_given_dpi(tmp_path):
 
 
 def test_import_sea_pin_does_not_load_matplotlib():
-    code = ("import sys, sea_pin, sea_pin.reproduce, sea_pin.sweep; "
+    code = ("import sys, sea_pin, sea_pin.studies.reproduce, sea_pin.studies.sweep; "
             "sys.exit(1 if 'matplotlib' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

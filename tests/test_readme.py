@@ -5,7 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from sea_pin.robots import BUNDLED_ROBOTS, urdf_dir
+from sea_pin.dynamics.robots import BUNDLED_ROBOTS, urdf_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()

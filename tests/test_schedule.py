@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from sea_pin.schedule import DampingSchedule, ramp_transition, smoothstep5
+from sea_pin.dynamics.schedule import DampingSchedule, ramp_transition, smoothstep5
 
 
 def _solve(xi_from, xi_to, w0, ramp):

@@ -7,9 +7,7 @@ from hypothesis import strategies as st
 
 from fixtures import fft_peak_hz, write_one_joint_sea
 from sea_pin import FlexibleJointPlant, load_robot
-from sea_pin.cli import modes_report
-from sea_pin.errors import DimensionError, ParameterError, RobotModelError
-from sea_pin.shaping import (
+from sea_pin.dynamics.shaping import (
     desired_stiffness,
     first_eigenvalue,
     first_eigenvalue_batch,
@@ -17,6 +15,8 @@ from sea_pin.shaping import (
     modal_damping,
     shape_robot,
 )
+from sea_pin.errors import DimensionError, ParameterError, RobotModelError
+from sea_pin.studies.modes import modes_report
 
 TOL = 1e-9
 

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sea_pin import sweep as sweep_mod
+from sea_pin.cli import sweep as cli_sweep
+from sea_pin.dynamics.schedule import DampingSchedule
 from sea_pin.errors import ConfigurationError, ParameterError
-from sea_pin.experiment import Experiment, run_experiment
-from sea_pin.schedule import DampingSchedule
-from sea_pin.sweep import SweepResult, grid_substeps, parse_grid, run_stiffness_batch, run_sweep
+from sea_pin.studies.experiment import Experiment, run_experiment
+from sea_pin.studies.sweep import SweepResult, grid_substeps, parse_grid, run_stiffness_batch, run_sweep
 
 #: Reference-engine sweep vs run_experiment at the same point.
 RTOL_REF = 1e-12
@@ -174,7 +174,7 @@ def test_bad_inputs_are_named(base):
 
 def test_cli_hooks(tmp_path, capsys):
     parser = argparse.ArgumentParser()
-    sweep_mod.add_arguments(parser)
+    cli_sweep.add_arguments(parser)
     args = parser.parse_args(
         [
             "--k1",
@@ -191,7 +191,7 @@ def test_cli_hooks(tmp_path, capsys):
             "reference",
         ]
     )
-    assert sweep_mod.run(args) == 0
+    assert cli_sweep.run(args) == 0
     out = capsys.readouterr().out
     assert "Spearman correlation of alpha with beta" in out and "argmax alpha" in out
     assert (tmp_path / "alpha.png").exists()
@@ -199,13 +199,13 @@ def test_cli_hooks(tmp_path, capsys):
     assert loaded.alpha.shape == (1, 2) and np.all(loaded.status == "ok")
     bad = parser.parse_args(["--k1", "400", "--k2", "1:2:2", "--out", str(tmp_path)])
     with pytest.raises(ParameterError, match="--k1='400'"):
-        sweep_mod.run(bad)
+        cli_sweep.run(bad)
 
 
 @settings(max_examples=200, deadline=None)
 @given(st.integers(1, 20000), st.integers(1, 16))
 def test_balanced_batch_size_splits_the_grid_evenly(points, workers):
-    from sea_pin.sweep import balanced_batch_size
+    from sea_pin.studies.sweep import balanced_batch_size
 
     size = balanced_batch_size(points, workers)
     batches = -(-points // size)
@@ -219,13 +219,13 @@ def test_balanced_batch_size_splits_the_grid_evenly(points, workers):
 def test_cli_workers_equal_the_local_sweep(base, local, tmp_path):
     # `sea-pin sweep --workers 2`: a process pool with balanced batches, same bits as local
     parser = argparse.ArgumentParser()
-    sweep_mod.add_arguments(parser)
+    cli_sweep.add_arguments(parser)
     base.to_toml(tmp_path / "base.toml")
     args = parser.parse_args([str(tmp_path / "base.toml"), "--k1", "300:600:2", "--k2",
                               "350:650:2", "--out", str(tmp_path / "out"), "--workers", "2"])
     assert args.batch_size is None
-    parsed = sweep_mod.experiment_from_args(args)
+    parsed = cli_sweep.experiment_from_args(args)
     assert parsed.resolved_schedule() == base.resolved_schedule()
     assert parsed.resolved_seed() == base.resolved_seed()
-    assert sweep_mod.run(args) == 0
+    assert cli_sweep.run(args) == 0
     _assert_same(SweepResult.load(tmp_path / "out"), local)

@@ -1,4 +1,4 @@
-"""Tests of sea_pin.visualization: the scene sent to meshcat, the loopback server, and the
+"""Tests of sea_pin.views.meshcat: the scene sent to meshcat, the loopback server, and the
 standalone page rendered by headless Chromium.
 
 How the page is read back: the page replays meshcat commands embedded as base64 msgpack
@@ -23,19 +23,18 @@ import pinocchio as pin
 import psutil
 import pytest
 
-from sea_pin import visualization
+from sea_pin.cli.view import add_arguments, run
+from sea_pin.dynamics.model import SeaRobot
+from sea_pin.dynamics.parameters import SeaParameters
+from sea_pin.dynamics.schedule import DampingSchedule
 from sea_pin.errors import ParameterError, RobotFileError, RobotModelError
-from sea_pin.experiment import Experiment, ExperimentResult, run_experiment
-from sea_pin.model import SeaRobot
-from sea_pin.parameters import SeaParameters
-from sea_pin.schedule import DampingSchedule
-from sea_pin.visualization import (
+from sea_pin.studies.experiment import Experiment, ExperimentResult, run_experiment
+from sea_pin.views import meshcat as visualization
+from sea_pin.views.meshcat import (
     DEFLECTION_COLOR,
     SeaViewer,
-    add_arguments,
     animation_duration,
     export_result_html,
-    run,
     scene_commands,
     start_server,
     stop_server,

@@ -11,6 +11,27 @@ controller -> plant -> metrics -> experiment -> sweep/batch; ``visualization`` a
 ``plotting`` are optional modules that ``import sea_pin`` does not load.
 """
 
+from .dynamics.model import SeaRobot
+from .dynamics.parameters import SeaParameters
+from .dynamics.plant import FlexibleJointPlant
+from .dynamics.robots import bundled_robot_names, load_robot
+from .dynamics.schedule import DampingSchedule, Phase, desired_amplitude, envelope_amplitude
+from .dynamics.shaping import (
+    Shaping,
+    desired_stiffness,
+    first_eigenvalue,
+    intrinsic_modes,
+    modal_damping,
+    motor_loop_margin,
+    shape_robot,
+)
+from .engine.metrics import (
+    Metrics,
+    eigenvalue_variation,
+    motion_embodiment,
+    motor_energy,
+    stiffness_embodiment,
+)
 from .errors import (
     ConfigurationError,
     DimensionError,
@@ -20,30 +41,9 @@ from .errors import (
     RobotModelError,
     SeaPinError,
 )
-from .experiment import Experiment, ExperimentResult, run_experiment, simulate_closed_loop
-from .generator import DesiredTrajectory, Seed, TrajectoryGenerator
-from .metrics import (
-    Metrics,
-    eigenvalue_variation,
-    motion_embodiment,
-    motor_energy,
-    stiffness_embodiment,
-)
-from .model import SeaRobot
-from .motor_filter import MotorFilter
-from .parameters import SeaParameters
-from .plant import FlexibleJointPlant
-from .robots import bundled_robot_names, load_robot
-from .schedule import DampingSchedule, Phase, desired_amplitude, envelope_amplitude
-from .shaping import (
-    Shaping,
-    desired_stiffness,
-    first_eigenvalue,
-    intrinsic_modes,
-    modal_damping,
-    motor_loop_margin,
-    shape_robot,
-)
+from .laws.generator import DesiredTrajectory, Seed, TrajectoryGenerator
+from .laws.motor_filter import MotorFilter
+from .studies.experiment import Experiment, ExperimentResult, run_experiment, simulate_closed_loop
 
 __version__ = "0.1.0"
 

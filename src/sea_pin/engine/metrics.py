@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray
-from .errors import ConfigurationError
+from .._validation import FloatArray
+from ..errors import ConfigurationError
 
 
 def _trapz(y: FloatArray, t: FloatArray) -> float:

@@ -26,25 +26,22 @@ The module also provides the ``sea-pin design`` subcommand (:func:`add_arguments
 
 from __future__ import annotations
 
-import argparse
 import itertools
-import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_vector, frozen
-from .errors import ConfigurationError, DivergenceError, ParameterError, RobotModelError
-from .experiment import DEFAULT_AMPLITUDE, Experiment, atomic_write, run_experiment
-from .generator import Seed
-from .model import SeaRobot
-from .schedule import DampingSchedule, Phase
-from .shaping import intrinsic_modes, shape_robot
+from .._validation import FloatArray, as_vector, frozen
+from ..dynamics.model import SeaRobot
+from ..dynamics.schedule import DampingSchedule, Phase
+from ..dynamics.shaping import intrinsic_modes, shape_robot
+from ..errors import ConfigurationError, DivergenceError, ParameterError, RobotModelError
+from ..laws.generator import Seed
+from .experiment import Experiment, run_experiment
 
 #: Paper robots are excited along (1, 1) (SPEC §9); every other robot along its first mode.
 _PAPER_ROBOTS = ("paper-sim", "paper-hw")
@@ -453,111 +450,11 @@ def optimise_stiffness(
     )
 
 
-# ------------------------------------------------------------------ CLI: sea-pin design
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``sea-pin design [EXPERIMENT.toml] [--robot NAME] [--bounds LO:HI] ...``."""
-    parser.add_argument("experiment", nargs="?", default=None,
-                        help="experiment file (default: the robot's excite-sustain-stop run)")
-    parser.add_argument("--robot", default=None,
-                        help="robot name or parameter file (overrides the experiment's)")
-    parser.add_argument("--bounds", default=None,
-                        help="stiffness bounds LO:HI for every joint, or LO:HI,LO:HI,... per "
-                             "joint [Nm/rad] (default: the robot's stiffness_range, else "
-                             "0.25x to 4x its stiffness)")
-    parser.add_argument("--budget", type=int, default=30, help="closed-loop runs in total")
-    parser.add_argument("--grid-points", type=int, default=None,
-                        help="grid values per joint (default 3 for up to 2 joints, else 1: "
-                             "start the search at the robot's stiffness)")
-    parser.add_argument("--lambda0", type=float, default=None,
-                        help="target eigenvalue of K* [1/s^2] (default: the robot's lambda0)")
-    parser.add_argument("--out", default=None, help="folder for design.json")
-
-
-def parse_bounds(text: str | None, robot: SeaRobot) -> FloatArray:
-    """Bounds from ``LO:HI`` or ``LO:HI,LO:HI,...``; default stiffness_range or 0.25-4x K."""
-    if text is None:
-        if robot.params.stiffness_range is not None:
-            return _as_bounds(robot.params.stiffness_range, robot.n)
-        k = robot.params.stiffness
-        return _as_bounds(np.stack((0.25 * k, 4.0 * k), axis=1), robot.n)
-    try:
-        rows = [tuple(float(x) for x in part.split(":")) for part in text.split(",")]
-    except ValueError:
-        rows = [()]
-    if any(len(r) != 2 for r in rows):
-        raise ParameterError(f"--bounds {text!r}: expected LO:HI or LO:HI,LO:HI,... in Nm/rad")
-    return _as_bounds(rows[0] if len(rows) == 1 else rows, robot.n)
-
-
-def design_experiment(path: str | None, robot: str | None) -> Experiment:
-    """The base experiment of ``sea-pin design``: a file, or the robot's default run.
-
-    Robots without a default amplitude get the trigger :data:`DESIGN_AMPLITUDE`.
-    """
-    if path is not None:
-        experiment = Experiment.from_toml(path)
-        return experiment if robot is None else experiment.replace(robot=robot)
-    name = robot or "paper-sim"
-    schedule = None
-    if name not in DEFAULT_AMPLITUDE:
-        schedule = DampingSchedule.excite_sustain_stop(amplitude=DESIGN_AMPLITUDE)
-    return Experiment(robot=name, seed=default_seed(name), schedule=schedule)
-
-
-def run(args: argparse.Namespace) -> int:
-    """``sea-pin design``: print K*, its nearest diagonal and the alpha-optimal stiffness."""
-    experiment = design_experiment(args.experiment, args.robot)
-    robot = experiment.load_robot()
-    bounds = parse_bounds(args.bounds, robot)
-    lam = _lambda0(robot, args.lambda0)
-    K_star = ideal_stiffness(robot, lam)
-    np.set_printoptions(precision=4, suppress=True, linewidth=120)
-    print(f"robot {robot.name}: n = {robot.n}, lambda0 = {lam:.6g} 1/s^2 "
-          f"(f0 = {math.sqrt(lam) / (2 * math.pi):.4g} Hz)")
-    print(f"ideal coupled stiffness K* = lambda0 M(q*) - dg/dq(q*) [Nm/rad] "
-          f"(coupling share {coupling_share(K_star):.3f}):")
-    print(K_star)
-    try:
-        diag = nearest_diagonal_stiffness(K_star)
-        print(f"nearest diagonal (diag K*) [Nm/rad]: {diag}  "
-              f"(eigenvalue spread {one_mode_residual(robot, diag, lam):.4f})")
-    except ParameterError as exc:
-        diag = None
-        print(f"nearest diagonal: none ({exc})")
-    one_mode = one_mode_diagonal_stiffness(robot, lam)
-    print(f"one-mode diagonal (least-squares eigenvalues) [Nm/rad]: {one_mode}  "
-          f"(eigenvalue spread {one_mode_residual(robot, one_mode, lam):.4f})")
-    grid_points = args.grid_points or (3 if robot.n <= 2 else 1)
-    result = optimise_stiffness(experiment, bounds, grid_points=grid_points,
-                                budget=args.budget, robot=robot)
-    print(f"alpha-optimal stiffness over {result.n_evaluations} runs [Nm/rad]: "
-          f"{result.stiffness}  alpha = {result.alpha:.4f}, beta = {result.beta:.4f} "
-          f"(best grid alpha {result.grid_best_alpha:.4f})")
-    if args.out is not None:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        payload = {
-            "robot": robot.name,
-            "experiment": experiment.to_dict(),
-            "lambda0": lam,
-            "ideal_stiffness": K_star.tolist(),
-            "coupling_share": coupling_share(K_star),
-            "nearest_diagonal": None if diag is None else diag.tolist(),
-            "one_mode_diagonal": one_mode.tolist(),
-            "optimum": result.to_dict(),
-        }
-        atomic_write(out / "design.json", lambda f: f.write(json.dumps(payload, indent=2).encode()))
-        print(f"wrote {out / 'design.json'}")
-    return 0
-
-
 __all__ = [
     "DesignResult",
     "Evaluation",
-    "add_arguments",
     "coupling_share",
     "default_seed",
-    "design_experiment",
     "evaluate_stiffness",
     "ideal_stiffness",
     "mode_excitation_schedule",
@@ -565,6 +462,4 @@ __all__ = [
     "one_mode_diagonal_stiffness",
     "one_mode_residual",
     "optimise_stiffness",
-    "parse_bounds",
-    "run",
 ]

@@ -25,13 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ._validation import FloatArray, as_vector
-from .errors import ConfigurationError, ParameterError
-from .model import SeaRobot
+from .._validation import FloatArray, as_vector
+from ..dynamics.model import SeaRobot
+from ..dynamics.plant import DIVERGENCE_BOUND
+from ..dynamics.schedule import DampingSchedule, ScheduleState, envelope_amplitude
+from ..dynamics.shaping import Shaping, intrinsic_modes
+from ..errors import ConfigurationError, ParameterError
 from .motor_filter import MotorFilter
-from .plant import DIVERGENCE_BOUND
-from .schedule import DampingSchedule, ScheduleState, envelope_amplitude
-from .shaping import Shaping, intrinsic_modes
 
 
 def generator_diverged(e: FloatArray, de: FloatArray) -> bool | np.ndarray:

@@ -12,8 +12,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, frozen
-from .errors import DimensionError, ParameterError, RobotModelError
+from .._validation import FloatArray, frozen
+from ..errors import DimensionError, ParameterError, RobotModelError
 from .model import SeaRobot
 
 

@@ -5,8 +5,8 @@ recomputed by eigenmode shaping (eq. 22) and the base experiment's schedule is r
 Sweeps need the amplitude-triggered excitation (SPEC §3) so that every point is
 compared at the same oscillation amplitude.
 
-Points are run in batches, by the batched engine (:mod:`sea_pin.batch`) or by the
-reference single-run path (:func:`sea_pin.experiment.run_experiment`); batches may
+Points are run in batches, by the batched engine (:mod:`sea_pin.engine.batch`) or by the
+reference single-run path (:func:`sea_pin.studies.experiment.run_experiment`); batches may
 go to any :class:`concurrent.futures.Executor` (a process pool, or dask's
 ``Client.get_executor()``). With ``out_dir`` every finished point is written to
 ``out_dir/points/`` atomically, so an interrupted sweep resumes where it stopped.
@@ -14,9 +14,7 @@ go to any :class:`concurrent.futures.Executor` (a process pool, or dask's
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
-import dataclasses
 import json
 import os
 import sys
@@ -28,11 +26,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_vector
-from .errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
+from .._validation import FloatArray, as_vector
+from ..dynamics.schedule import DampingSchedule
+from ..dynamics.shaping import shape_robot
+from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
 from .experiment import Experiment, atomic_write, auto_substeps, run_experiment
-from .schedule import DampingSchedule
-from .shaping import shape_robot
 
 #: Engines accepted by :func:`run_sweep`.
 ENGINES = ("batch", "reference")
@@ -154,7 +152,7 @@ def run_point_reference(base: Experiment, stiffness: ArrayLike, robot: Any = Non
 def grid_substeps(base: Experiment, stiffness_list: ArrayLike) -> int:
     """One plant step for a whole sweep, the finest auto_substeps over its stiffness vectors.
 
-    See :func:`sea_pin.experiment.auto_substeps`. Every grid point is then integrated with the
+    See :func:`sea_pin.studies.experiment.auto_substeps`. Every grid point is then integrated with the
     same step (comparable numerics), and the batched engine advances the whole grid as one
     group instead of one group per step size. Points whose rest configuration cannot be held
     are skipped here (they fail in the run).
@@ -182,7 +180,7 @@ def run_stiffness_batch(base: Experiment, stiffness_list: ArrayLike, *, engine: 
         engine: "batch" (all rows advanced together) or "reference" (one by one).
         keep_trajectories: Also return the time series (key "trajectory" of each record).
         num_threads: Pinocchio threads of the batched engine (default: see
-            :func:`sea_pin.batch.run_batch`).
+            :func:`sea_pin.engine.batch.run_batch`).
 
     Returns:
         One record per row: alpha, beta, eigenvalue_variation, lambda0, tracking errors,
@@ -199,7 +197,7 @@ def run_stiffness_batch(base: Experiment, stiffness_list: ArrayLike, *, engine: 
             f"vector per point for the {robot.n}-joint robot '{robot.name}'"
         )
     if engine == "batch":
-        from .batch import batch_supported, run_batch
+        from ..engine.batch import batch_supported, run_batch
 
         if batch_supported(base, robot) is None:
             return run_batch(base, ks, robot=robot, keep_trajectories=keep_trajectories,
@@ -460,7 +458,7 @@ def run_sweep(
         base: The experiment (a 2-joint robot); its excite phase must be amplitude-triggered.
         k1: Stiffness values of joint 1 [Nm/rad].
         k2: Stiffness values of joint 2 [Nm/rad].
-        engine: "batch" (:mod:`sea_pin.batch`; falls back to "reference" for per-mode xi or
+        engine: "batch" (:mod:`sea_pin.engine.batch`; falls back to "reference" for per-mode xi or
             joints with D = 0) or "reference" (:func:`run_experiment` point by point).
         executor: Where batches run (any :class:`concurrent.futures.Executor`); ``None`` runs
             them in this process.
@@ -569,98 +567,11 @@ def balanced_batch_size(points: int, workers: int, largest: int = 512) -> int:
     return max(1, -(-points // (workers * rounds)))
 
 
-# ------------------------------------------------------------------------ CLI hooks
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``sea-pin sweep``."""
-    parser.add_argument("experiment", nargs="?", default=None,
-                        help="experiment TOML file (default: the robot's default experiment)")
-    parser.add_argument("--robot", default=None, help="robot name or file (default paper-sim)")
-    parser.add_argument("--k1", required=True, help="joint-1 stiffness grid START:STOP:COUNT [Nm/rad]")
-    parser.add_argument("--k2", required=True, help="joint-2 stiffness grid START:STOP:COUNT [Nm/rad]")
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--engine", choices=ENGINES, default="batch")
-    parser.add_argument("--resume", action="store_true", help="keep finished points of --out")
-    parser.add_argument("--workers", type=int, default=None, help="local worker processes")
-    parser.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
-    parser.add_argument("--amplitude", type=float, default=None,
-                        help="amplitude trigger of the excite phase [rad]")
-    parser.add_argument("--duration", type=float, default=None, help="run length [s]")
-    parser.add_argument("--batch-size", type=int, default=None,
-                        help="points per batch (default: 256; with --workers N the grid split "
-                             "into equal batches of at most 512 points, a multiple of N of them)")
-
-
-def experiment_from_args(args: argparse.Namespace) -> Experiment:
-    """The base experiment described by the CLI arguments."""
-    base = Experiment.from_toml(args.experiment) if args.experiment else Experiment()
-    if args.robot:
-        base = base.replace(robot=args.robot)
-    if args.duration is not None:
-        base = base.replace(duration=float(args.duration))
-    if args.amplitude is not None:
-        if not np.isfinite(args.amplitude) or args.amplitude <= 0:
-            raise ParameterError(f"--amplitude={args.amplitude!r} must be a positive angle [rad]")
-        sched = base.resolved_schedule()
-        phases = list(sched.phases)
-        idx = next((k for k, p in enumerate(phases) if p.name == "excite"), 0)
-        phases[idx] = dataclasses.replace(phases[idx], duration=None, periods=None,
-                                          until_amplitude=float(args.amplitude))
-        base = base.replace(schedule=DampingSchedule(tuple(phases), sched.transition))
-    return base
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``sea-pin sweep``; prints the argmax and the Spearman correlation. Exit code 0."""
-    k1 = parse_grid(args.k1, "k1")
-    k2 = parse_grid(args.k2, "k2")
-    base = experiment_from_args(args)
-    if args.workers is not None and args.scheduler is not None:
-        raise ParameterError("give either --workers N or --scheduler ADDRESS, not both")
-    executor: Any = None
-    client: Any = None
-    if args.workers is not None:
-        if args.workers < 1:
-            raise ParameterError(f"--workers={args.workers}: expected a positive integer")
-        executor = cf.ProcessPoolExecutor(args.workers)
-    elif args.scheduler is not None:
-        try:
-            from dask.distributed import Client
-        except ImportError as exc:
-            raise ConfigurationError("--scheduler needs dask.distributed: pip install "
-                                     "'sea_pin[dask]'") from exc
-        client = Client(args.scheduler)
-        executor = client.get_executor()
-    batch_size = args.batch_size
-    if batch_size is None:
-        batch_size = 256 if args.workers is None else balanced_batch_size(k1.size * k2.size,
-                                                                          args.workers)
-    try:
-        result = run_sweep(base, k1, k2, engine=args.engine, executor=executor, out_dir=args.out,
-                           resume=args.resume, batch_size=batch_size)
-    finally:
-        if client is not None:
-            client.close()
-        elif executor is not None:
-            executor.shutdown()
-    result.save(args.out)
-    summ = result.summary()
-    best = summ["argmax"]
-    if best is not None:
-        print(f"argmax alpha = {best['alpha']:.4f} at k = ({best['k1']:.6g}, {best['k2']:.6g}) "
-              f"Nm/rad, beta = {best['beta']:.4f}")
-    print(f"Spearman correlation of alpha with beta: {summ['spearman_alpha_beta']:.4f}")
-    print("status: " + ", ".join(f"{k} {v}" for k, v in summ["status_counts"].items()))
-    print(f"wrote {Path(args.out) / 'sweep.npz'}, summary.json, alpha.png, beta.png")
-    return 0
-
-
 __all__ = [
     "SweepResult",
-    "add_arguments",
     "balanced_batch_size",
     "check_sweep_experiment",
     "parse_grid",
-    "run",
     "run_stiffness_batch",
     "run_sweep",
 ]

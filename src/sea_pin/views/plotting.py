@@ -18,10 +18,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from .errors import ConfigurationError, DimensionError
+from ..errors import ConfigurationError, DimensionError
 
 if TYPE_CHECKING:
-    from .experiment import ExperimentResult
+    from ..studies.experiment import ExperimentResult
 
 #: Resolution of saved figures [dots per inch]: modest, the PNGs go into reports.
 DPI = 110
@@ -219,7 +219,7 @@ def sweep_maps(sweep: Any) -> Figure:
 
     Args:
         sweep: A sweep result with ``k1``, ``k2``, ``alpha``, ``beta`` and ``argmax()``
-            (e.g. :class:`sea_pin.sweep.SweepResult`).
+            (e.g. :class:`sea_pin.studies.sweep.SweepResult`).
 
     Returns:
         Figure with two axes: motion embodiment alpha (Fig. 4) and stiffness embodiment

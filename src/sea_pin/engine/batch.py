@@ -1,10 +1,10 @@
 """Batched engine: many independent runs (grid points) advanced together.
 
-Same numerics as the reference path (:func:`sea_pin.experiment.run_experiment`): the
+Same numerics as the reference path (:func:`sea_pin.studies.experiment.run_experiment`): the
 generator's RK4 with the same substeps rule (h K/D <= 0.5), the amplitude trigger at step
 boundaries, the PD controller with zero-order hold plus the feed-forward ("continuous",
 "average" or "sample") at the RK4 stage times as in
-:func:`sea_pin.experiment.stage_feedforward`, and the RK4 plant with the same substeps.
+:func:`sea_pin.studies.experiment.stage_feedforward`, and the RK4 plant with the same substeps.
 The systems share one Pinocchio model (only K differs); K, D, B, lambda0 and the schedule
 state are per-system arrays of shape (B,) or (n, B).
 
@@ -28,7 +28,7 @@ a chunk holds about :data:`CHUNK_SYSTEM_SAMPLES` system-samples); time series on
 ``keep_trajectories=True``.
 
 Supported: equal xi over modes and D > 0 on every joint. Per-mode xi and D = 0 joints need
-the reference engine (``engine="reference"``; :func:`sea_pin.sweep.run_sweep` falls back
+the reference engine (``engine="reference"``; :func:`sea_pin.studies.sweep.run_sweep` falls back
 automatically).
 """
 
@@ -41,14 +41,14 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray
-from .errors import ConfigurationError, ParameterError, SeaPinError
-from .experiment import Experiment, auto_substeps, stage_feedforward
-from .generator import generator_diverged, generator_divergence
-from .model import SeaRobot
-from .plant import DIVERGENCE_BOUND
-from .schedule import DampingSchedule, ScheduleState, envelope_amplitude, ramp_transition
-from .shaping import first_eigenvalue_batch, motor_loop_margin, shape_robot
+from .._validation import FloatArray
+from ..dynamics.model import SeaRobot
+from ..dynamics.plant import DIVERGENCE_BOUND
+from ..dynamics.schedule import DampingSchedule, ScheduleState, envelope_amplitude, ramp_transition
+from ..dynamics.shaping import first_eigenvalue_batch, motor_loop_margin, shape_robot
+from ..errors import ConfigurationError, ParameterError, SeaPinError
+from ..laws.generator import generator_diverged, generator_divergence
+from ..studies.experiment import Experiment, auto_substeps, stage_feedforward
 
 #: Pinocchio threads used by default. One: on the 2-core target machine two OpenMP threads
 #: made W2 slower (fork/join per call, spin-waiting while other jobs run). Use both cores
@@ -108,7 +108,7 @@ def batch_supported(base: Experiment, robot: SeaRobot) -> str | None:
 
 
 class _Schedule:
-    """Many equal-xi :class:`sea_pin.schedule.ScheduleState` objects at once.
+    """Many equal-xi :class:`sea_pin.dynamics.schedule.ScheduleState` objects at once.
 
     xi(t), dxi/dt, the trigger amplitude and the end conditions of
     :meth:`ScheduleState.advance` are evaluated for the whole batch with the same
@@ -257,7 +257,7 @@ def run_batch(
             sample).
 
     Returns:
-        One record per row, as :func:`sea_pin.sweep.run_stiffness_batch`.
+        One record per row, as :func:`sea_pin.studies.sweep.run_stiffness_batch`.
 
     Raises:
         ConfigurationError: If the experiment is not supported (use ``engine="reference"``).
@@ -276,7 +276,7 @@ def run_batch(
     ks = np.array(stiffness_list, dtype=float)
     if ks.ndim != 2 or ks.shape[1] != robot.n:
         raise ParameterError(f"stiffness_list has shape {ks.shape}, expected (m, {robot.n})")
-    from .sweep import failed_point
+    from ..studies.sweep import failed_point
 
     records: list[dict[str, Any] | None] = [None] * len(ks)
     robots: list[SeaRobot | None] = []
@@ -405,7 +405,7 @@ class _Group:
     def fail(self, b: int, exc: SeaPinError, lam: float | None = None) -> None:
         """Mark system b failed in set-up or in its generator (the first such failure wins)."""
         if self.gen_alive[b]:
-            from .sweep import failed_point
+            from ..studies.sweep import failed_point
 
             self.records[b] = failed_point(self.robots[b].params.stiffness, exc,
                                            self.lam[b] if lam is None else lam)
@@ -421,7 +421,7 @@ class _Group:
     def plant_diverged(self, b: int, exc: SeaPinError) -> None:
         """Stop system b's plant; its record is ``exc`` unless its generator fails later."""
         if self.alive[b]:
-            from .sweep import failed_point
+            from ..studies.sweep import failed_point
 
             self.diverged[b] = failed_point(self.robots[b].params.stiffness, exc, self.lam[b])
             self.alive[b] = False
@@ -765,7 +765,7 @@ class _Group:
 
     # ------------------------------------------------------------------ records
     def _records(self, x: FloatArray) -> list[dict[str, Any]]:
-        from .sweep import failed_point, run_point_reference
+        from ..studies.sweep import failed_point, run_point_reference
 
         n, nb, T, dt = self.n, self.nb, self.T, self.dt
         final = x.reshape(4 * n, nb)
@@ -826,7 +826,7 @@ class _Group:
 
 
 def _divergence(xb: FloatArray, t: float, n: int) -> SeaPinError:
-    from .plant import check_state
+    from ..dynamics.plant import check_state
 
     try:
         check_state(xb, t, n)

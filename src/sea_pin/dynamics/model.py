@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_vector
-from .errors import DimensionError, RobotModelError
+from .._validation import FloatArray, as_vector
+from ..errors import DimensionError, RobotModelError
 from .parameters import SeaParameters
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}

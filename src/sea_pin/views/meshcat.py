@@ -17,7 +17,6 @@ This module is not imported by ``import sea_pin`` (meshcat is a heavy optional v
 
 from __future__ import annotations
 
-import argparse
 import base64
 import json
 import re
@@ -45,27 +44,25 @@ with warnings.catch_warnings():
         loadMesh,
     )
 
-from ._validation import FloatArray
-from .errors import (
+from .._validation import FloatArray
+from ..dynamics.model import SeaRobot
+from ..dynamics.robots import load_robot
+from ..errors import (
     ConfigurationError,
     DimensionError,
     ParameterError,
     RobotFileError,
     RobotModelError,
 )
-from .experiment import Experiment, ExperimentResult, run_experiment
-from .model import SeaRobot
-from .robots import load_robot
+from ..studies.experiment import Experiment, ExperimentResult, run_experiment
 
 __all__ = [
     "DEFLECTION_COLOR",
     "DESIRED_COLOR",
     "GHOST_COLOR",
     "SeaViewer",
-    "add_arguments",
     "animation_duration",
     "export_result_html",
-    "run",
     "scene_commands",
     "start_server",
     "stop_server",
@@ -704,33 +701,3 @@ def view_result(target: ExperimentResult | str | Path, html_path: str | Path,
     return export_result_html(result, robot_obj, html_path, fps=fps)
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``sea-pin view``."""
-    parser.add_argument("target", metavar="EXPERIMENT.toml | RESULT_DIR",
-                        help="experiment file (run first) or a result folder (trajectory.npz, "
-                             "summary.json)")
-    parser.add_argument("--html", metavar="OUT.html",
-                        help="write one standalone page (plays offline); without it the run is "
-                             "played in a live viewer on 127.0.0.1")
-    parser.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
-    parser.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
-    parser.add_argument("--robot", help="draw on this robot instead of the recorded one")
-    parser.add_argument("--no-wait", action="store_true",
-                        help="live view: start playing without waiting for a browser")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``sea-pin view``; returns the exit code."""
-    result, robot = _load(args.target, args.robot)
-    if args.html:
-        with SeaViewer(robot) as viewer:
-            out = viewer.export_html(result, args.html, fps=args.fps, speed=args.speed)
-        print(f"wrote {out} ({out.stat().st_size} bytes); open it in any browser")
-        return 0
-    with SeaViewer(robot) as viewer:
-        print(f"meshcat viewer: {viewer.url}")
-        if not args.no_wait:
-            print("waiting for a browser to connect ...")
-            viewer.viewer.wait()
-        viewer.play(result, speed=args.speed, fps=args.fps)
-    return 0

@@ -22,8 +22,8 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from ._validation import FloatArray
-from .model import SeaRobot
+from .._validation import FloatArray
+from ..dynamics.model import SeaRobot
 
 
 class MotorFilter:

@@ -36,11 +36,19 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import FloatArray, as_vector
-from .controller import motor_torque
-from .errors import ConfigurationError
-from .generator import DesiredTrajectory, Seed, TrajectoryGenerator
-from .metrics import (
+from .._validation import FloatArray, as_vector
+from ..dynamics.model import SeaRobot
+from ..dynamics.plant import FlexibleJointPlant
+from ..dynamics.robots import load_robot, read_toml
+from ..dynamics.schedule import DampingSchedule
+from ..dynamics.shaping import (
+    Shaping,
+    first_eigenvalue_batch,
+    motor_loop_margin,
+    shape_robot,
+    two_mass_modes,
+)
+from ..engine.metrics import (
     Metrics,
     eigenvalue_variation,
     motion_embodiment,
@@ -49,17 +57,9 @@ from .metrics import (
     sustain_window,
     window_mask,
 )
-from .model import SeaRobot
-from .plant import FlexibleJointPlant
-from .robots import load_robot, read_toml
-from .schedule import DampingSchedule
-from .shaping import (
-    Shaping,
-    first_eigenvalue_batch,
-    motor_loop_margin,
-    shape_robot,
-    two_mass_modes,
-)
+from ..errors import ConfigurationError
+from ..laws.generator import DesiredTrajectory, Seed, TrajectoryGenerator
+from ..laws.pd import motor_torque
 
 #: SEA parameters an experiment may override.
 OVERRIDABLE = (
@@ -494,7 +494,7 @@ def auto_substeps(robot: SeaRobot, shaping: Shaping) -> int:
 
     ``max(ceil(dt w_free / 0.05), ceil(dt w_held / 0.1))`` with w_free, w_held the largest
     natural frequencies [rad/s] of the link+motor system with free and with PD-held motors
-    (:func:`sea_pin.shaping.two_mass_modes`). paper-sim: 4, paper-hw: 5.
+    (:func:`sea_pin.dynamics.shaping.two_mass_modes`). paper-sim: 4, paper-hw: 5.
     """
     p = robot.params
     free, _ = two_mass_modes(shaping.M_star, p.motor_inertia, p.stiffness, shaping.K_eff)

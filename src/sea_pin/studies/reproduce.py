@@ -19,7 +19,6 @@ All runs are deterministic; only the wall-clock runtime line of the report varie
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import math
@@ -33,8 +32,12 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray
-from .errors import ConfigurationError, ParameterError, SeaPinError
+from .._validation import FloatArray
+from ..dynamics.schedule import DampingSchedule
+from ..dynamics.shaping import motor_loop_margin, shape_robot
+from ..engine.metrics import window_mask
+from ..errors import ConfigurationError, ParameterError, SeaPinError
+from ..laws.generator import DesiredTrajectory
 from .experiment import (
     DEFAULT_AMPLITUDE,
     Experiment,
@@ -42,10 +45,6 @@ from .experiment import (
     atomic_write,
     run_experiment,
 )
-from .generator import DesiredTrajectory
-from .metrics import window_mask
-from .schedule import DampingSchedule
-from .shaping import motor_loop_margin, shape_robot
 
 #: Table 1's stiffness range of the simulation model [Nm/rad].
 STIFFNESS_RANGE = (100.0, 800.0)
@@ -75,7 +74,7 @@ SIM_AMPLITUDE = DEFAULT_AMPLITUDE["paper-sim"]
 HW_AMPLITUDE = DEFAULT_AMPLITUDE["paper-hw"]
 
 #: Feed-forward holds the Fig. 6 operating point is rerun with (side note to the default
-#: continuous feed-forward, see :class:`sea_pin.experiment.Experiment`).
+#: continuous feed-forward, see :class:`sea_pin.studies.experiment.Experiment`).
 HOLDS = ("average", "sample")
 
 #: Tolerance [rad] on max |q1 - q2| of the Fig. 6 operating point (1 kHz, continuous feed-forward).
@@ -245,8 +244,8 @@ def stiffness_grid(points: int) -> FloatArray:
 
 
 def sweep_engine() -> str:
-    """The sweep engine used: "batch" when :mod:`sea_pin.batch` is installed, else "reference"."""
-    return "batch" if importlib.util.find_spec("sea_pin.batch") is not None else "reference"
+    """The sweep engine used: "batch" when :mod:`sea_pin.engine.batch` is installed, else "reference"."""
+    return "batch" if importlib.util.find_spec("sea_pin.engine.batch") is not None else "reference"
 
 
 def sweep_study(grid: int = 8, *, engine: str | None = None) -> tuple[Any, dict[str, Any]]:
@@ -856,7 +855,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
         The numbers written to ``reproduce.json`` (``problems`` lists failures of optional
         parts such as the animation).
     """
-    from . import plotting
+    from ..views import plotting
 
     start = time.perf_counter()
     out = Path(out_dir)
@@ -903,7 +902,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
     f7["animation"] = None
     f7["animation_error"] = None
     try:
-        from .visualization import export_result_html
+        from ..views.meshcat import export_result_html
 
         page = export_result_html(res7, robot7, out / "fig7_animation.html", fps=30)
         f7["animation"] = Path(page).name
@@ -933,23 +932,3 @@ def _plain(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj)}")
 
 
-# ----------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``sea-pin reproduce``."""
-    parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument("--grid", type=int, default=8,
-                        help="points per stiffness axis of the Fig. 4-5 sweep (default 8: "
-                             "100, 200, ..., 800 Nm/rad)")
-    parser.add_argument("--quick", action="store_true",
-                        help="shorter amplitude series (smoke test)")
-    parser.add_argument("--engine", choices=("batch", "reference"), default=None,
-                        help="sweep engine (default: batch when sea_pin.batch is available)")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``sea-pin reproduce``; exit code 1 if a part of the run failed (see report.md)."""
-    if args.grid < 2:
-        raise ConfigurationError(f"--grid {args.grid}: need at least 2 points per axis")
-    numbers = reproduce(args.out, grid=args.grid, quick=args.quick, engine=args.engine,
-                        echo=print)
-    return 1 if numbers["problems"] else 0

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_positive_vector, as_vector
-from .errors import ParameterError
+from .._validation import FloatArray, as_positive_vector, as_vector
+from ..errors import ParameterError
 
 
 @dataclass(frozen=True)

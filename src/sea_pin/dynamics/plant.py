@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ._validation import FloatArray
-from .errors import DivergenceError
+from .._validation import FloatArray
+from ..errors import DivergenceError
 from .model import SeaRobot
 
 #: A state entry larger than this (rad or rad/s) is treated as divergence.

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray
-from .errors import ConfigurationError
+from .._validation import FloatArray
+from ..errors import ConfigurationError
 
 
 def smoothstep5(s: float) -> tuple[float, float, float]:

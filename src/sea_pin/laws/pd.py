@@ -10,8 +10,8 @@ The controller is sampled at ``rate_hz`` and its output held (zero-order hold).
 
 from __future__ import annotations
 
-from ._validation import FloatArray
-from .parameters import SeaParameters
+from .._validation import FloatArray
+from ..dynamics.parameters import SeaParameters
 
 
 def motor_torque(

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 import tomllib
 
-from .errors import ParameterError, RobotFileError, RobotModelError
+from ..errors import ParameterError, RobotFileError, RobotModelError
 from .model import SeaRobot, check_supported_joints
 from .parameters import SeaParameters
 
@@ -37,7 +37,7 @@ BUNDLED_ROBOTS: dict[str, str] = {
 
 def urdf_dir() -> Path:
     """Folder holding the bundled URDFs and parameter files."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the sea_pin package
     for candidate in (here / "urdf", here.parents[1] / "urdf"):
         if (candidate / "paper_sim.toml").is_file():
             return candidate

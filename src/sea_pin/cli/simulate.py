@@ -1,0 +1,136 @@
+"""``sea-pin simulate``: one run, written to ``--out``."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from ..dynamics.schedule import DampingSchedule, Phase
+from ..errors import ConfigurationError
+from ..studies.experiment import Experiment, run_experiment
+from ._common import add_robot_arguments, floats
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``sea-pin simulate``."""
+    p.add_argument("experiment", nargs="?", help="experiment file (.toml); flags override it")
+    add_robot_arguments(p)
+    p.add_argument("--xi", type=float, help="damping ratio of the excite phase (negative)")
+    p.add_argument("--amplitude", type=float, help="excite until this desired amplitude [rad]")
+    p.add_argument("--duration", type=float, help="run length [s]")
+    p.add_argument("--substeps", type=int, help="RK4 plant steps per controller sample")
+    p.add_argument("--rate", type=float, help="controller rate [Hz]")
+    p.add_argument("--kp", type=floats("--kp"), metavar="KP1,KP2,...", help="motor PD stiffness [Nm/rad]")
+    p.add_argument("--passive", action="store_true", help="plant alone, tau_m = 0, from rest")
+    p.add_argument(
+        "--initial-q",
+        type=floats("--initial-q"),
+        metavar="Q1,Q2,...",
+        help="passive: initial link positions [rad] (default q*)",
+    )
+    p.add_argument(
+        "--initial-theta",
+        type=floats("--initial-theta"),
+        metavar="T1,T2,...",
+        help="passive: initial motor positions [rad] (default 0, or theta* without --initial-q)",
+    )
+    p.add_argument("--out", required=True, help="output folder for trajectory.npz and summary.json")
+    p.add_argument("--html", help="also export the meshcat animation to this standalone page")
+
+
+def build_experiment(args: argparse.Namespace) -> Experiment:
+    """Experiment from an optional file plus command-line overrides."""
+    exp = Experiment.from_toml(args.experiment) if args.experiment else Experiment()
+    changes: dict[str, Any] = {}
+    sea: dict[str, Any] = {}
+    if getattr(args, "robot", None):
+        changes["robot"] = args.robot
+    if getattr(args, "stiffness", None) is not None:
+        sea["stiffness"] = args.stiffness
+    if getattr(args, "kp", None) is not None:
+        sea["kp"] = args.kp
+    if getattr(args, "rate", None) is not None:
+        sea["rate_hz"] = args.rate
+    if sea:
+        changes["sea"] = sea
+    for flag, key in (("duration", "duration"), ("substeps", "substeps")):
+        if getattr(args, flag, None) is not None:
+            changes[key] = getattr(args, flag)
+    if getattr(args, "passive", False):
+        changes["passive"] = True
+    if getattr(args, "initial_q", None) is not None or getattr(args, "initial_theta", None) is not None:
+        if not (getattr(args, "passive", False) or exp.passive):
+            raise ConfigurationError(
+                "--initial-q/--initial-theta only apply to --passive runs; add --passive"
+            )
+        if args.initial_q is not None:
+            changes["initial_q"] = tuple(args.initial_q)
+        if args.initial_theta is not None:
+            changes["initial_theta"] = tuple(args.initial_theta)
+    exp = exp.replace(**changes)
+    if getattr(args, "xi", None) is not None or getattr(args, "amplitude", None) is not None:
+        exp = exp.replace(schedule=_override_excite(exp.resolved_schedule(), args.xi, args.amplitude))
+    return exp
+
+
+def _override_excite(schedule: DampingSchedule, xi: float | None, amplitude: float | None) -> DampingSchedule:
+    phases = list(schedule.phases)
+    idx = next((i for i, p in enumerate(phases) if p.name == "excite"), 0)
+    p = phases[idx]
+    if xi is not None and xi >= 0:
+        raise ConfigurationError(f"--xi={xi} must be negative to excite (xi < 0 injects energy)")
+    phases[idx] = Phase(
+        p.name,
+        p.xi if xi is None else xi,
+        duration=None if amplitude is not None else p.duration,
+        periods=None if amplitude is not None else p.periods,
+        until_amplitude=amplitude if amplitude is not None else p.until_amplitude,
+        max_duration=p.max_duration,
+    )
+    return DampingSchedule(tuple(phases), schedule.transition)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``sea-pin simulate``: one run, written to ``--out``."""
+    exp = build_experiment(args)
+    robot = exp.load_robot()
+    # Record everything the run uses, so the written experiment file alone reproduces it.
+    pin_params = {
+        k: getattr(robot.params, k).tolist()
+        for k in ("stiffness", "damping", "motor_inertia", "kp", "kd", "q_star")
+    }
+    exp = exp.replace(sea={**pin_params, "rate_hz": robot.params.rate_hz})
+    if not exp.passive:
+        exp = exp.replace(schedule=exp.resolved_schedule())
+    result = run_experiment(exp, robot=robot)
+    out = result.save(args.out)
+    exp.to_toml(out / "experiment.toml")
+    s = result.summary
+    print(
+        f"robot {s['robot']}: lambda0 = {s['lambda0']:.6g} 1/s^2, f0 = {s['f0_hz']:.4g} Hz, "
+        f"motor-loop margin = {s['motor_loop_margin']:.3g}"
+    )
+    if not exp.passive:
+        print(
+            f"alpha = {s['alpha']:.4f}, beta = {s['beta']:.4f}, eigenvalue variation = "
+            f"{100 * s['eigenvalue_variation']:.2f} %, max |q - q_d| = "
+            f"{s['max_link_tracking_error']:.3g} rad, max |theta - theta_d| = "
+            f"{s['max_motor_tracking_error']:.3g} rad, motor energy = {s['motor_energy']:.4g} J"
+        )
+    else:
+        print(f"passive run: energy {s['energy_initial']:.6g} J -> {s['energy_final']:.6g} J")
+    for name in s["limits"]["exceeded"]:
+        lim = s["limits"][name]
+        print(
+            f"limit exceeded: {name} (max {np.round(lim['max'], 4).tolist()}, limit {lim['limit']}, "
+            f"first at t = {lim['first_time']:.4g} s)"
+        )
+    if args.html:
+        from ..views.meshcat import export_result_html
+
+        page = export_result_html(result, robot, args.html)
+        print(f"animation: {page}")
+    print(f"wrote {out / 'trajectory.npz'}, {out / 'summary.json'}, {out / 'experiment.toml'}")
+    return 0

@@ -1,0 +1,102 @@
+"""`sea-pin sweep`: command-line front end of :mod:`sea_pin.studies.sweep`."""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..dynamics.schedule import DampingSchedule
+from ..errors import ConfigurationError, ParameterError
+from ..studies.experiment import Experiment
+from ..studies.sweep import ENGINES, balanced_batch_size, parse_grid, run_sweep
+
+
+# ------------------------------------------------------------------------ CLI hooks
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``sea-pin sweep``."""
+    parser.add_argument("experiment", nargs="?", default=None,
+                        help="experiment TOML file (default: the robot's default experiment)")
+    parser.add_argument("--robot", default=None, help="robot name or file (default paper-sim)")
+    parser.add_argument("--k1", required=True, help="joint-1 stiffness grid START:STOP:COUNT [Nm/rad]")
+    parser.add_argument("--k2", required=True, help="joint-2 stiffness grid START:STOP:COUNT [Nm/rad]")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--engine", choices=ENGINES, default="batch")
+    parser.add_argument("--resume", action="store_true", help="keep finished points of --out")
+    parser.add_argument("--workers", type=int, default=None, help="local worker processes")
+    parser.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
+    parser.add_argument("--amplitude", type=float, default=None,
+                        help="amplitude trigger of the excite phase [rad]")
+    parser.add_argument("--duration", type=float, default=None, help="run length [s]")
+    parser.add_argument("--batch-size", type=int, default=None,
+                        help="points per batch (default: 256; with --workers N the grid split "
+                             "into equal batches of at most 512 points, a multiple of N of them)")
+
+
+def experiment_from_args(args: argparse.Namespace) -> Experiment:
+    """The base experiment described by the CLI arguments."""
+    base = Experiment.from_toml(args.experiment) if args.experiment else Experiment()
+    if args.robot:
+        base = base.replace(robot=args.robot)
+    if args.duration is not None:
+        base = base.replace(duration=float(args.duration))
+    if args.amplitude is not None:
+        if not np.isfinite(args.amplitude) or args.amplitude <= 0:
+            raise ParameterError(f"--amplitude={args.amplitude!r} must be a positive angle [rad]")
+        sched = base.resolved_schedule()
+        phases = list(sched.phases)
+        idx = next((k for k, p in enumerate(phases) if p.name == "excite"), 0)
+        phases[idx] = dataclasses.replace(phases[idx], duration=None, periods=None,
+                                          until_amplitude=float(args.amplitude))
+        base = base.replace(schedule=DampingSchedule(tuple(phases), sched.transition))
+    return base
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sea-pin sweep``; prints the argmax and the Spearman correlation. Exit code 0."""
+    k1 = parse_grid(args.k1, "k1")
+    k2 = parse_grid(args.k2, "k2")
+    base = experiment_from_args(args)
+    if args.workers is not None and args.scheduler is not None:
+        raise ParameterError("give either --workers N or --scheduler ADDRESS, not both")
+    executor: Any = None
+    client: Any = None
+    if args.workers is not None:
+        if args.workers < 1:
+            raise ParameterError(f"--workers={args.workers}: expected a positive integer")
+        executor = cf.ProcessPoolExecutor(args.workers)
+    elif args.scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError as exc:
+            raise ConfigurationError("--scheduler needs dask.distributed: pip install "
+                                     "'sea_pin[dask]'") from exc
+        client = Client(args.scheduler)
+        executor = client.get_executor()
+    batch_size = args.batch_size
+    if batch_size is None:
+        batch_size = 256 if args.workers is None else balanced_batch_size(k1.size * k2.size,
+                                                                          args.workers)
+    try:
+        result = run_sweep(base, k1, k2, engine=args.engine, executor=executor, out_dir=args.out,
+                           resume=args.resume, batch_size=batch_size)
+    finally:
+        if client is not None:
+            client.close()
+        elif executor is not None:
+            executor.shutdown()
+    result.save(args.out)
+    summ = result.summary()
+    best = summ["argmax"]
+    if best is not None:
+        print(f"argmax alpha = {best['alpha']:.4f} at k = ({best['k1']:.6g}, {best['k2']:.6g}) "
+              f"Nm/rad, beta = {best['beta']:.4f}")
+    print(f"Spearman correlation of alpha with beta: {summ['spearman_alpha_beta']:.4f}")
+    print("status: " + ", ".join(f"{k} {v}" for k, v in summ["status_counts"].items()))
+    print(f"wrote {Path(args.out) / 'sweep.npz'}, summary.json, alpha.png, beta.png")
+    return 0
+
