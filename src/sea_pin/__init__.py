@@ -4,11 +4,19 @@ Implements Petit, Lakatos, Friedl, Albu-Schäffer, *Dynamic Trajectory Generatio
 Serial Elastic Actuated Robots* (IFAC SYROCO 2012): one-mode eigenmode shaping,
 excitation by negative modal damping, a motor filter that cancels Coriolis,
 centrifugal and gravity forces, a motor PD controller, and the stiffness and motion
-embodiment numbers.
+embodiment numbers — on one closed-loop engine that any law can plug into.
 
-The data flow is model -> shaping -> schedule -> generator -> motor_filter ->
-controller -> plant -> metrics -> experiment -> sweep/batch; ``visualization`` and
-``plotting`` are optional modules that ``import sea_pin`` does not load.
+Subpackages, in the order of the data flow:
+
+* :mod:`sea_pin.dynamics` — the robot (URDF + SEA parameters), eigenmode shaping, damping
+  schedules and the flexible-joint plant (eq. 5-15);
+* :mod:`sea_pin.laws` — closed-loop laws: the paper's generator, motor filter and PD
+  (eq. 16-20), passive and set-point laws, and the interface a new law implements;
+* :mod:`sea_pin.engine` — the one closed loop for single runs and batches, its Pinocchio
+  backend, metrics (eq. 23-24), results and checkpoints;
+* :mod:`sea_pin.studies` — experiments, stiffness sweeps, design, the paper reproduction;
+* :mod:`sea_pin.views` — meshcat views and matplotlib figures (not loaded by ``import sea_pin``);
+* :mod:`sea_pin.cli` — the ``sea-pin`` command.
 """
 
 from .dynamics.model import SeaRobot
@@ -25,6 +33,7 @@ from .dynamics.shaping import (
     motor_loop_margin,
     shape_robot,
 )
+from .engine.loop import Checkpoint, simulate
 from .engine.metrics import (
     Metrics,
     eigenvalue_variation,
@@ -32,6 +41,7 @@ from .engine.metrics import (
     motor_energy,
     stiffness_embodiment,
 )
+from .engine.results import RunResult, Trajectory
 from .errors import (
     ConfigurationError,
     DimensionError,
@@ -41,32 +51,49 @@ from .errors import (
     RobotModelError,
     SeaPinError,
 )
-from .laws.generator import DesiredTrajectory, Seed, TrajectoryGenerator
+from .laws.base import Command, Controller, PlantState, Reference, Systems
+from .laws.generator import Seed
 from .laws.motor_filter import MotorFilter
-from .studies.experiment import Experiment, ExperimentResult, run_experiment, simulate_closed_loop
+from .laws.paper import PaperLaw, TrajectoryGenerator
+from .laws.passive import Passive, SetpointPD
+from .laws.tracking import DesiredTrajectory, FilteredTracking
+from .studies.experiment import Experiment, run_experiment
+from .studies.sweep import SweepResult, run_sweep
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
+    "Checkpoint",
+    "Command",
     "ConfigurationError",
+    "Controller",
     "DampingSchedule",
     "DesiredTrajectory",
     "DimensionError",
     "DivergenceError",
     "Experiment",
-    "ExperimentResult",
+    "FilteredTracking",
     "FlexibleJointPlant",
     "Metrics",
     "MotorFilter",
+    "PaperLaw",
     "ParameterError",
+    "Passive",
     "Phase",
+    "PlantState",
+    "Reference",
     "RobotFileError",
     "RobotModelError",
+    "RunResult",
     "SeaParameters",
     "SeaPinError",
     "SeaRobot",
     "Seed",
+    "SetpointPD",
     "Shaping",
+    "SweepResult",
+    "Systems",
+    "Trajectory",
     "TrajectoryGenerator",
     "bundled_robot_names",
     "desired_amplitude",
@@ -81,7 +108,8 @@ __all__ = [
     "motor_energy",
     "motor_loop_margin",
     "run_experiment",
+    "run_sweep",
     "shape_robot",
-    "simulate_closed_loop",
+    "simulate",
     "stiffness_embodiment",
 ]

@@ -45,3 +45,7 @@ class DivergenceError(SeaPinError, ArithmeticError):
         super().__init__(message)
         self.time = time
         self.state = state
+
+    def __reduce__(self) -> tuple[object, ...]:
+        # pickled with its time and state (checkpoints and worker processes carry these errors)
+        return (type(self), (str(self), self.time, self.state))

@@ -25,7 +25,8 @@ from ..studies.design import (
     one_mode_residual,
     optimise_stiffness,
 )
-from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment, atomic_write
+from .._io import atomic_write
+from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment
 
 
 # ------------------------------------------------------------------ CLI: sea-pin design

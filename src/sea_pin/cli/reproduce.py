@@ -1,4 +1,4 @@
-"""`sea-pin reproduce`: command-line front end of :mod:`sea_pin.studies.reproduce`."""
+"""`sea-pin reproduce`: command-line front end of :mod:`sea_pin.studies.report`."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import ConfigurationError
-from ..studies.reproduce import reproduce
+from ..studies.report import reproduce
 
 
 # ----------------------------------------------------------------------- CLI
@@ -18,15 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "100, 200, ..., 800 Nm/rad)")
     parser.add_argument("--quick", action="store_true",
                         help="shorter amplitude series (smoke test)")
-    parser.add_argument("--engine", choices=("batch", "reference"), default=None,
-                        help="sweep engine (default: batch when sea_pin.engine.batch is available)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``sea-pin reproduce``; exit code 1 if a part of the run failed (see report.md)."""
     if args.grid < 2:
         raise ConfigurationError(f"--grid {args.grid}: need at least 2 points per axis")
-    numbers = reproduce(args.out, grid=args.grid, quick=args.quick, engine=args.engine,
-                        echo=print)
+    numbers = reproduce(args.out, grid=args.grid, quick=args.quick, echo=print)
     return 1 if numbers["problems"] else 0
 

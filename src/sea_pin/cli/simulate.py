@@ -92,6 +92,10 @@ def _override_excite(schedule: DampingSchedule, xi: float | None, amplitude: flo
     return DampingSchedule(tuple(phases), schedule.transition)
 
 
+def _num(x: float | None, spec: str) -> str:
+    return "undefined" if x is None else format(x, spec)
+
+
 def run(args: argparse.Namespace) -> int:
     """``sea-pin simulate``: one run, written to ``--out``."""
     exp = build_experiment(args)
@@ -104,23 +108,25 @@ def run(args: argparse.Namespace) -> int:
     exp = exp.replace(sea={**pin_params, "rate_hz": robot.params.rate_hz})
     if not exp.passive:
         exp = exp.replace(schedule=exp.resolved_schedule())
-    result = run_experiment(exp, robot=robot)
+    result = run_experiment(exp)
     out = result.save(args.out)
     exp.to_toml(out / "experiment.toml")
     s = result.summary
     print(
-        f"robot {s['robot']}: lambda0 = {s['lambda0']:.6g} 1/s^2, f0 = {s['f0_hz']:.4g} Hz, "
-        f"motor-loop margin = {s['motor_loop_margin']:.3g}"
+        f"robot {s['robot']}: lambda0 = {_num(s['lambda0'], '.6g')} 1/s^2, f0 = {_num(s['f0_hz'], '.4g')} Hz, "
+        f"motor-loop margin = {_num(s['motor_loop_margin'], '.3g')}"
     )
     if not exp.passive:
         print(
-            f"alpha = {s['alpha']:.4f}, beta = {s['beta']:.4f}, eigenvalue variation = "
-            f"{100 * s['eigenvalue_variation']:.2f} %, max |q - q_d| = "
-            f"{s['max_link_tracking_error']:.3g} rad, max |theta - theta_d| = "
-            f"{s['max_motor_tracking_error']:.3g} rad, motor energy = {s['motor_energy']:.4g} J"
+            f"alpha = {_num(s['alpha'], '.4f')}, beta = {_num(s['beta'], '.4f')}, eigenvalue variation = "
+            f"{_num(s['eigenvalue_variation'], '.2%')}, max |q - q_d| = "
+            f"{_num(s['max_link_tracking_error'], '.3g')} rad, max |theta - theta_d| = "
+            f"{_num(s['max_motor_tracking_error'], '.3g')} rad, motor energy = {_num(s['motor_energy'], '.4g')} J"
         )
     else:
-        print(f"passive run: energy {s['energy_initial']:.6g} J -> {s['energy_final']:.6g} J")
+        print(f"passive run: energy {_num(s['energy_initial'], '.6g')} J -> {_num(s['energy_final'], '.6g')} J")
+    if s["status"] not in ("ok", "limit"):
+        print(f"status {s['status']}: {s['reason']}")
     for name in s["limits"]["exceeded"]:
         lim = s["limits"][name]
         print(

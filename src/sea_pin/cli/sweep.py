@@ -13,7 +13,7 @@ import numpy as np
 from ..dynamics.schedule import DampingSchedule
 from ..errors import ConfigurationError, ParameterError
 from ..studies.experiment import Experiment
-from ..studies.sweep import ENGINES, balanced_batch_size, parse_grid, run_sweep
+from ..studies.sweep import balanced_batch_size, parse_grid, run_sweep
 
 
 # ------------------------------------------------------------------------ CLI hooks
@@ -22,11 +22,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", nargs="?", default=None,
                         help="experiment TOML file (default: the robot's default experiment)")
     parser.add_argument("--robot", default=None, help="robot name or file (default paper-sim)")
-    parser.add_argument("--k1", required=True, help="joint-1 stiffness grid START:STOP:COUNT [Nm/rad]")
-    parser.add_argument("--k2", required=True, help="joint-2 stiffness grid START:STOP:COUNT [Nm/rad]")
+    parser.add_argument("--joints", default="0,1",
+                        help="the two swept joints, by index or name (default 0,1: the first two); the "
+                             "others keep their parameter-file stiffness")
+    parser.add_argument("--k1", required=True, help="stiffness grid of the first swept joint "
+                                                    "START:STOP:COUNT [Nm/rad]")
+    parser.add_argument("--k2", required=True, help="stiffness grid of the second swept joint "
+                                                    "START:STOP:COUNT [Nm/rad]")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--engine", choices=ENGINES, default="batch")
-    parser.add_argument("--resume", action="store_true", help="keep finished points of --out")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the finished points and checkpoints of --out and run only the rest")
+    parser.add_argument("--checkpoint-every", type=float, default=30.0,
+                        help="least wall-clock time between two checkpoints of a batch [s] (default 30)")
     parser.add_argument("--workers", type=int, default=None, help="local worker processes")
     parser.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
     parser.add_argument("--amplitude", type=float, default=None,
@@ -82,8 +89,11 @@ def run(args: argparse.Namespace) -> int:
         batch_size = 256 if args.workers is None else balanced_batch_size(k1.size * k2.size,
                                                                           args.workers)
     try:
-        result = run_sweep(base, k1, k2, engine=args.engine, executor=executor, out_dir=args.out,
-                           resume=args.resume, batch_size=batch_size)
+        if not np.isfinite(args.checkpoint_every) or args.checkpoint_every <= 0:
+            raise ParameterError(f"--checkpoint-every={args.checkpoint_every!r} must be a positive number of seconds")
+        result = run_sweep(base, k1, k2, joints=[j.strip() for j in args.joints.split(",")], executor=executor,
+                           out_dir=args.out, resume=args.resume, batch_size=batch_size,
+                           checkpoint_every=args.checkpoint_every)
     finally:
         if client is not None:
             client.close()

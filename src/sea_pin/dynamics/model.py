@@ -112,6 +112,18 @@ class SeaRobot:
         return list(self.model.names)[1:]
 
     @property
+    def joint_range(self) -> FloatArray:
+        """Admissible link positions per joint, (n, 2) [rad]; +-inf where the URDF gives no limit.
+
+        A revolute joint with lower == upper (or no finite limits) is unlimited.
+        """
+        lo = np.array(self.model.lowerPositionLimit, float)
+        hi = np.array(self.model.upperPositionLimit, float)
+        none = ~(lo < hi)
+        lo[none], hi[none] = -np.inf, np.inf
+        return np.stack((lo, hi), axis=1)
+
+    @property
     def has_gravity(self) -> bool:
         """Whether gravity produces joint torques anywhere (checked at q* and two other points)."""
         rng = np.random.default_rng(0)

@@ -1,21 +1,27 @@
 r"""The flexible-joint plant (paper eq. 13-15) and its fixed-step integrator.
 
-State x = (q, dq, theta, dtheta) in R^{4n}. Link accelerations come from Pinocchio's
-ABA with the spring torque as joint torque; the motors are a state of their own.
-
-Only the ABA is nonlinear: with a = ABA(q, dq, tau) the derivative is affine,
+State x = (q, dq, theta, dtheta) in R^{4n} (a batch of systems stacks states on a leading
+axis, joints last). The equations, each written once:
 
 .. math::
 
-    \dot x = F x + G \tau_m + E a, \qquad \tau = L x = K(\theta - q) + D(\dot\theta - \dot q),
+    \tau = K(\theta - q) + D(\dot\theta - \dot q) \quad (15), \qquad
+    \ddot q = \mathrm{ABA}(q, \dot q, \tau) = M(q)^{-1}(\tau - c(q,\dot q) - g(q)) \quad (13),
+    \qquad \ddot\theta = B^{-1}(\tau_m - \tau) \quad (14).
 
-so every RK4 stage argument (q, dq, tau) of a step, and the step's result, is an affine
-function of the step's start state, its motor torques and the link accelerations of the
-earlier stages. :class:`AffineRK4` precomputes these maps; a step is then one matrix-vector
-product and one ABA call per stage (:meth:`FlexibleJointPlant.rk4_step` is the plain form).
+Only the ABA is nonlinear: with a = ABA(q, dq, tau) the derivative is affine in the state,
+the motor torque and a, so every RK4 stage argument (q, dq, tau) of a step, and the step's
+result, is an affine function of the step's start state, its motor torques and the link
+accelerations of the earlier stages. :class:`AffineRK4` builds these maps by running
+:func:`~sea_pin.dynamics.rk4.rk4_step` on coefficient matrices with the same equation functions
+(:func:`spring_torque`, :func:`motor_acceleration`); a step is then one matrix-vector product
+and one ABA call per stage. :class:`FlexibleJointPlant` evaluates the same equations on
+plain states, for one system.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -23,13 +29,60 @@ import pinocchio as pin
 from .._validation import FloatArray
 from ..errors import DivergenceError
 from .model import SeaRobot
+from .rk4 import rk4_step
 
-#: A state entry larger than this (rad or rad/s) is treated as divergence.
+#: A state entry whose magnitude reaches this (rad or rad/s), or a non-finite one, is divergence.
 DIVERGENCE_BOUND = 1e6
+
+#: ABA over a batch: (q, dq, tau), each (B, n) -> ddq (B, n).
+AbaFunction = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
+
+
+def spring_torque(q: FloatArray, dq: FloatArray, theta: FloatArray, dtheta: FloatArray,
+                  K: FloatArray, D: FloatArray) -> FloatArray:
+    """Joint torque the springs transmit, tau = K (theta - q) + D (dtheta - dq) [Nm] (eq. 15)."""
+    return K * (theta - q) + D * (dtheta - dq)
+
+
+def motor_acceleration(tau_m: FloatArray, tau: FloatArray, B: FloatArray) -> FloatArray:
+    """Motor acceleration ddtheta = B^-1 (tau_m - tau) [rad/s^2] (eq. 14)."""
+    return (tau_m - tau) / B
+
+
+def split_state(x: FloatArray, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Views (q, dq, theta, dtheta) of states x (..., 4n)."""
+    return x[..., :n], x[..., n : 2 * n], x[..., 2 * n : 3 * n], x[..., 3 * n :]
+
+
+def diverged(x: FloatArray) -> np.ndarray:
+    """Per system of x (B, 4n): whether some |entry| >= DIVERGENCE_BOUND or is non-finite.
+
+    One dot product per system screens for all three at once (NaN fails the comparison);
+    the exact rule is applied only to the flagged systems, so the answer is exactly "some
+    entry at or beyond the bound, or non-finite", whatever the batch.
+    """
+    flagged = ~(np.einsum("bi,bi->b", x, x) < DIVERGENCE_BOUND * DIVERGENCE_BOUND)
+    if flagged.any():
+        rows = x[flagged]
+        flagged[flagged] = ~np.all(np.abs(rows) < DIVERGENCE_BOUND, axis=1)
+    return flagged
+
+
+def divergence_error(x: FloatArray, t: float, n: int) -> DivergenceError:
+    """The error of a plant whose state x (4n,) diverged at time t [s]."""
+    q, dq, th, dth = split_state(np.asarray(x), n)
+    what = "non-finite" if not np.all(np.isfinite(x)) else f"larger than {DIVERGENCE_BOUND:g}"
+    return DivergenceError(
+        f"simulation diverged at t={t:.6g} s: state {what} (q={q.tolist()}, dq={dq.tolist()}, "
+        f"theta={th.tolist()}, dtheta={dth.tolist()}). Reduce the time step (more substeps or a "
+        "higher rate), |xi| or the amplitude, or raise the motor gains.",
+        time=t,
+        state=np.array(x),
+    )
 
 
 class FlexibleJointPlant:
-    """Reduced flexible-joint model of one robot.
+    """The reduced flexible-joint model of one robot, evaluated on plain states (4n,).
 
     Args:
         robot: The SEA robot.
@@ -43,165 +96,119 @@ class FlexibleJointPlant:
         self.K = np.array(robot.params.stiffness)
         self.D = np.array(robot.params.damping)
         self.B = np.array(robot.params.motor_inertia)
-        self._steps: dict[float, AffineRK4] = {}
 
     def derivative(self, x: FloatArray, tau_m: FloatArray) -> FloatArray:
-        """dx/dt for state x (4n,) under motor torque tau_m (n,)."""
-        n = self.n
-        q, dq, th, dth = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
-        tau = self.K * (th - q) + self.D * (dth - dq)
+        """dx/dt for state x (4n,) under motor torque tau_m (n,) (eq. 13-15)."""
+        q, dq, th, dth = split_state(x, self.n)
+        tau = spring_torque(q, dq, th, dth, self.K, self.D)
         ddq = pin.aba(self.model, self.data, q, dq, tau)
-        return np.concatenate((dq, ddq, dth, (tau_m - tau) / self.B))
+        return np.concatenate((dq, ddq, dth, motor_acceleration(tau_m, tau, self.B)))
 
     def rk4_step(self, x: FloatArray, tau_m: FloatArray, h: float) -> FloatArray:
-        """One classical Runge-Kutta step of length h [s] with tau_m held."""
-        k1 = self.derivative(x, tau_m)
-        k2 = self.derivative(x + 0.5 * h * k1, tau_m)
-        k3 = self.derivative(x + 0.5 * h * k2, tau_m)
-        k4 = self.derivative(x + h * k3, tau_m)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    def advance(self, x: FloatArray, tau_m: FloatArray, dt: float, substeps: int, t: float) -> FloatArray:
-        """Integrate over one sample period dt with ``substeps`` RK4 steps; check divergence.
-
-        Raises:
-            DivergenceError: If the new state is non-finite or exceeds :data:`DIVERGENCE_BOUND`.
-        """
-        return self.advance_stages(x, np.broadcast_to(tau_m, (2 * substeps + 1, self.n)), dt, substeps, t)
-
-    def advance_stages(
-        self, x: FloatArray, tau_stages: FloatArray, dt: float, substeps: int, t: float
-    ) -> FloatArray:
-        """Like :meth:`advance` with a motor torque that varies within the sample period.
-
-        ``tau_stages`` (2 substeps + 1, n) holds tau_m at the RK4 stage times t + j dt / (2
-        substeps); substep s uses rows 2s, 2s+1 (twice) and 2s+2.
-        """
-        h = dt / substeps
-        step = self._steps.get(h)
-        if step is None:
-            step = self._steps[h] = AffineRK4(self, h)
-        for s in range(substeps):
-            x = step(x, tau_stages[2 * s : 2 * s + 3])
-        # one dot product screens for NaN, inf and entries beyond the bound at once
-        if not x.dot(x) < DIVERGENCE_BOUND * DIVERGENCE_BOUND:
-            check_state(x, t + dt, self.n)
-        return x
-
-    def simulate_passive(
-        self,
-        x0: FloatArray,
-        duration: float,
-        dt: float,
-        substeps: int = 1,
-        tau_m: FloatArray | None = None,
-    ) -> tuple[FloatArray, FloatArray]:
-        """Run from x0 with a constant motor torque tau_m [Nm] (default 0: free motors).
-
-        Returns:
-            ``(t, x)`` with shapes (T,) and (T, 4n).
-        """
-        steps = int(round(duration / dt))
-        xs = np.empty((steps + 1, 4 * self.n))
-        xs[0] = x0
-        held = np.zeros(self.n) if tau_m is None else np.array(tau_m, dtype=float)
-        x = np.array(x0, dtype=float)
-        for k in range(steps):
-            x = self.advance(x, held, dt, substeps, k * dt)
-            xs[k + 1] = x
-        return np.arange(steps + 1) * dt, xs
+        """One RK4 step of length h [s] with tau_m held (the plain form of :class:`AffineRK4`)."""
+        return rk4_step(x, h, lambda j, y: self.derivative(y, tau_m))
 
     def energy(self, x: FloatArray) -> float:
         """Total energy [J] of state x (SPEC §1)."""
-        n = self.n
-        return self.robot.total_energy(x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :])
-
-
-def check_state(x: FloatArray, t: float, n: int) -> None:
-    """Raise :class:`DivergenceError` if x is non-finite or blown up."""
-    if np.all(np.isfinite(x)) and float(np.max(np.abs(x))) < DIVERGENCE_BOUND:
-        return
-    what = "non-finite" if not np.all(np.isfinite(x)) else f"larger than {DIVERGENCE_BOUND:g}"
-    raise DivergenceError(
-        f"simulation diverged at t={t:.6g} s: state {what} (q={x[:n].tolist()}, "
-        f"dq={x[n : 2 * n].tolist()}, theta={x[2 * n : 3 * n].tolist()}, dtheta={x[3 * n :].tolist()}). "
-        "Reduce the time step (more substeps or a higher rate), |xi| or the amplitude, or "
-        "raise the motor gains.",
-        time=t,
-        state=np.array(x),
-    )
+        return self.robot.total_energy(*split_state(x, self.n))
 
 
 class AffineRK4:
-    r"""One RK4 step of a plant, of fixed length h, through precomputed affine maps.
+    r"""RK4 steps of fixed length h of a batch of plants, through precomputed affine maps.
 
-    A step works on the vector s = (x, u_1, u_2, u_3, a_1, a_2, a_3, a_4): the start state x
-    (4n), the motor torques at the step's start, middle and end (n each) and the link
-    accelerations a_j = ABA(q_j, dq_j, tau_j) of the four stages (n each). With the affine
-    derivative k = F y + G u + E a (module docstring), the RK4 formulas
+    A step works, per system, on the vector s = (x, u_1, u_2, u_3, a_1, a_2, a_3, a_4): the
+    start state x (4n), the motor torques at the step's start, middle and end (n each) and
+    the link accelerations a_j = ABA(q_j, dq_j, tau_j) of the four stages (n each). The
+    derivative k = (dq, a, dtheta, B^-1 (u - tau)) is linear in the coefficients of s, so
+    :func:`~sea_pin.dynamics.rk4.rk4_step` applied to the coefficient matrix of x gives the
+    coefficient matrices of the stage states y_j and of the result x'; stage j's ABA
+    arguments (q_j, dq_j, tau_j) then come from the first 7n + j n entries of s, which are
+    known when it runs. The result equals :meth:`FlexibleJointPlant.rk4_step` (with the
+    torque varying over the step) up to rounding.
 
-    .. math::
-
-        y_1 = x,\quad y_2 = x + \tfrac h2 k_1,\quad y_3 = x + \tfrac h2 k_2,\quad
-        y_4 = x + h k_3,\qquad x' = x + \tfrac h6 (k_1 + 2k_2 + 2k_3 + k_4),
-
-    with k_j = F y_j + G u + E a_j (u_1 for k_1, u_2 for k_2 and k_3, u_3 for k_4), make
-    y_j and x' matrices over s. Stage j's ABA arguments (q_j, dq_j, L y_j) then come from the
-    first 7n + (j - 1) n entries of s, which are known when it runs. The result equals
-    :meth:`FlexibleJointPlant.rk4_step`'s (with the torque varying) up to rounding.
+    Every system gets its own maps (its K, D, B) and they are applied with one stacked
+    matrix product per stage; a batch of one uses the plain 2-D product, which numpy
+    evaluates with the same BLAS kernel, so a system's bits do not depend on its batch.
 
     Args:
-        plant: The plant (its model, K, D, B).
+        K, D, B: Stiffness [Nm/rad], damping [Nms/rad], motor inertia [kg m^2], (systems, n).
         h: Step [s].
+        aba: The link accelerations of a batch (:data:`AbaFunction`; 1-D arrays for a batch
+            of one).
     """
 
-    def __init__(self, plant: FlexibleJointPlant, h: float) -> None:
-        n = plant.n
-        self.model, self.data = plant.model, plant.data
+    def __init__(self, K: FloatArray, D: FloatArray, B: FloatArray, h: float, aba: AbaFunction) -> None:
+        nb, n = np.shape(K)
+        self.n, self.nb, self.h, self.aba = n, nb, float(h), aba
         size = 11 * n
-        rows = np.eye(size)
-        X = rows[: 4 * n]
-        U = [rows[(4 + i) * n : (5 + i) * n] for i in range(3)]
-        A = [rows[(7 + j) * n : (8 + j) * n] for j in range(4)]
-        eye, zero = np.eye(n), np.zeros((n, n))
-        K, D = np.diag(plant.K), np.diag(plant.D)
-        L = np.hstack((-K, -D, K, D))  # spring torque tau = L x
-        # dq/dt = a, dtheta/dt = dtheta, B ddtheta = tau_m - L x
-        F = np.vstack((np.block([[zero, eye, zero, zero], [zero, zero, zero, zero],
-                                 [zero, zero, zero, eye]]), -L / plant.B[:, None]))
-        G = np.vstack((zero, zero, zero, np.diag(1.0 / plant.B)))
-        E = np.vstack((zero, eye, zero, zero))
+        basis = np.eye(size)
+        u_rows = [basis[(4 + i) * n : (5 + i) * n] for i in range(3)]
+        a_rows = [basis[(7 + j) * n : (8 + j) * n] for j in range(4)]
+        u_of_stage = (0, 1, 1, 2)  # torque at the step's start, middle (twice) and end
+        Kc, Dc, Bc = (np.asarray(v, float)[:, :, None] for v in (K, D, B))
+        stage_rows: list[FloatArray] = []
 
-        def rate(y: FloatArray, u: FloatArray, a: FloatArray) -> FloatArray:
-            return F @ y + G @ u + E @ a
+        def rate(j: int, Y: FloatArray) -> FloatArray:
+            q, dq, th, dth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n :]
+            tau = spring_torque(q, dq, th, dth, Kc, Dc)
+            stage_rows.append(np.concatenate((q, dq, tau), axis=1)[:, :, : (7 + j) * n])
+            u = u_rows[u_of_stage[j]]
+            return np.concatenate((dq, np.broadcast_to(a_rows[j], dq.shape), dth,
+                                   motor_acceleration(u, tau, Bc)), axis=1)
 
-        Y1 = X
-        K1 = rate(Y1, U[0], A[0])
-        Y2 = X + 0.5 * h * K1
-        K2 = rate(Y2, U[1], A[1])
-        Y3 = X + 0.5 * h * K2
-        K3 = rate(Y3, U[1], A[2])
-        Y4 = X + h * K3
-        K4 = rate(Y4, U[2], A[3])
-        #: (q, dq, tau) of stage j = 0..3 is stages[j] @ s[: 7n + j n], (3n, 7n + j n).
-        self.stages = [
-            np.vstack((Y[: 2 * n], L @ Y))[:, : (7 + j) * n] for j, Y in enumerate((Y1, Y2, Y3, Y4))
-        ]
-        #: The step's result x' = out @ s, (4n, 11n).
-        self.out = X + (h / 6.0) * (K1 + 2.0 * K2 + 2.0 * K3 + K4)
-        self.s = np.zeros(size)
-        self._x, self._u = self.s[: 4 * n], self.s[4 * n : 7 * n].reshape(3, n)
-        self._known = [self.s[: (7 + j) * n] for j in range(4)]
-        self._a = [self.s[(7 + j) * n : (8 + j) * n] for j in range(4)]
-        self._z = np.empty(3 * n)
-        self._zq, self._zv, self._zt = self._z[:n], self._z[n : 2 * n], self._z[2 * n :]
+        X = np.broadcast_to(basis[: 4 * n], (nb, 4 * n, size))
+        out = rk4_step(X, self.h, rate)
+        #: (q, dq, tau) of stage j is stages[j] @ s[: 7n + j n]; (systems, 3n, 7n + j n).
+        self.stages = [np.ascontiguousarray(W) for W in stage_rows]
+        #: The step's result x' = out @ s, (systems, 4n, 11n).
+        self.out = np.ascontiguousarray(out)
+        self.s = np.zeros((nb, size))
+        self._next = np.empty((nb, 4 * n))
+        if nb == 1:
+            s1 = self.s[0]
+            self._x1, self._u1 = s1[: 4 * n], s1[4 * n : 7 * n].reshape(3, n)
+            self._W1 = [W[0] for W in self.stages]
+            self._out1 = self.out[0]
+            self._known1 = [s1[: (7 + j) * n] for j in range(4)]
+            self._a1 = [s1[(7 + j) * n : (8 + j) * n] for j in range(4)]
+            self._z1 = np.empty(3 * n)
+            self._zq, self._zv, self._zt = self._z1[:n], self._z1[n : 2 * n], self._z1[2 * n :]
 
-    def __call__(self, x: FloatArray, tau_m: FloatArray) -> FloatArray:
-        """The state after one step from x with motor torques tau_m (3, n) at its start, middle, end."""
-        self._x[:] = x
-        self._u[:] = tau_m
-        z = self._z
-        for W, known, a in zip(self.stages, self._known, self._a, strict=True):
-            np.dot(W, known, out=z)
-            a[:] = pin.aba(self.model, self.data, self._zq, self._zv, self._zt)
-        return self.out.dot(self.s)
+    def __call__(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """States after one step from x (systems, 4n) with motor torques u (systems, 3, n).
+
+        u holds the torque at the step's start, middle and end.
+        """
+        return self.advance(x, u, 1)
+
+    def advance(self, x: FloatArray, U: FloatArray, steps: int) -> FloatArray:
+        """States after ``steps`` steps from x (systems, 4n).
+
+        Args:
+            x: Start states.
+            U: Motor torques at the 2 steps + 1 stage times, (systems, 2 steps + 1, n); step s
+                uses rows 2s, 2s+1 (twice) and 2s+2.
+            steps: Number of steps.
+        """
+        n, s = self.n, self.s
+        if self.nb == 1:
+            x1, u1, z, nxt = self._x1, self._u1, self._z1, self._next[0]
+            x1[:] = x[0]
+            aba, zq, zv, zt = self.aba, self._zq, self._zv, self._zt
+            for j in range(steps):
+                u1[:] = U[0, 2 * j : 2 * j + 3]
+                for W, known, a in zip(self._W1, self._known1, self._a1, strict=True):
+                    np.dot(W, known, out=z)
+                    a[:] = aba(zq, zv, zt)
+                np.dot(self._out1, s[0], out=nxt)
+                x1[:] = nxt
+            return self._next.copy()
+        s[:, : 4 * n] = x
+        for j in range(steps):
+            s[:, 4 * n : 7 * n] = U[:, 2 * j : 2 * j + 3].reshape(self.nb, 3 * n)
+            for i, W in enumerate(self.stages):
+                z = np.matmul(W, s[:, : (7 + i) * n, None])[:, :, 0]
+                s[:, (7 + i) * n : (8 + i) * n] = self.aba(z[:, :n], z[:, n : 2 * n], z[:, 2 * n :])
+            np.matmul(self.out, s[:, :, None], out=self._next[:, :, None])
+            s[:, : 4 * n] = self._next
+        return self._next.copy()

@@ -10,7 +10,7 @@ of the period 2 pi / sqrt(lambda0); a step is available as the explicit choice
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -18,21 +18,19 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
 from ..errors import ConfigurationError
+from .rk4 import STAGE_TIMES, rk4_step
 
 
-def smoothstep5(s: float) -> tuple[float, float, float]:
-    """Quintic ramp 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives.
+def smoothstep5(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Quintic ramp 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives (elementwise).
 
-    Value, slope and curvature are continuous at both ends (C^2).
+    Value, slope and curvature are continuous at both ends (C^2); s is clipped to [0, 1].
     """
-    if s <= 0.0:
-        return 0.0, 0.0, 0.0
-    if s >= 1.0:
-        return 1.0, 0.0, 0.0
+    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
     s2 = s * s
     return (
         s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
-        30.0 * s2 * (1.0 - s) ** 2,
+        30.0 * s2 * (1.0 - s) * (1.0 - s),
         60.0 * s * (1.0 - s) * (1.0 - 2.0 * s),
     )
 
@@ -217,11 +215,13 @@ class DampingSchedule:
         """Whether any phase gives different xi to different modes."""
         return any(np.ndim(p.xi) > 0 and len(set(p.xi)) > 1 for p in self.phases)  # type: ignore[arg-type]
 
-    def start(self, n: int, lambda0: float) -> ScheduleState:
-        """Runtime state for a run with n modes at eigenvalue lambda0."""
+    def check(self, lambda0: float) -> ConfigurationError | None:
+        """The error a run at eigenvalue lambda0 [1/s^2] would hit, or None.
+
+        A timed phase shorter than the transition ramp cannot be ramped into.
+        """
         period = 2.0 * np.pi / np.sqrt(lambda0)
         ramp = period / 4.0 if self.transition is None else float(self.transition)
-        xis = [p.xi_vector(n) for p in self.phases]
         for p in self.phases:
             length = (
                 p.duration
@@ -229,127 +229,259 @@ class DampingSchedule:
                 else (p.periods * period if p.periods is not None else None)
             )
             if length is not None and ramp > 0 and length < ramp - 1e-12:
-                raise ConfigurationError(
+                return ConfigurationError(
                     f"phase '{p.name}' lasts {length:.4g} s, shorter than the {ramp:.4g} s "
                     "transition ramp; lengthen it or shorten `transition`"
                 )
-        return ScheduleState(self, xis, period, ramp)
+        return None
+
+    def start(self, n: int, lambda0: ArrayLike) -> ScheduleState:
+        """Runtime state for a batch of runs with n modes at eigenvalues lambda0 [1/s^2], (B,).
+
+        Raises:
+            ConfigurationError: See :meth:`check` (the first failing system).
+        """
+        lam = np.atleast_1d(np.asarray(lambda0, dtype=float))
+        for value in lam:
+            err = self.check(float(value))
+            if err is not None:
+                raise err
+        return ScheduleState(self, n, lam)
 
 
-@dataclass
 class ScheduleState:
-    """The evolving state of a :class:`DampingSchedule` during one run.
+    """The evolving state of a :class:`DampingSchedule` for a batch of B runs.
 
-    ``xi(t)`` and its derivatives are pure functions of t between phase switches, so
-    they may be evaluated at intermediate integration stages; switches happen only at
-    step boundaries through :meth:`advance`.
+    xi(t) and its derivatives are pure functions of t between phase switches, so they may be
+    evaluated at intermediate integration stages; switches happen only at step boundaries
+    through :meth:`advance`. Every system has its own period, ramp, phase and switch times;
+    every formula is elementwise, so a system's numbers do not depend on its batch.
+
+    Args:
+        schedule: The schedule.
+        n: Number of modes (joints).
+        lambda0: One-mode eigenvalue of each system [1/s^2], (B,).
     """
 
-    schedule: DampingSchedule
-    xis: list[FloatArray]
-    period: float
-    ramp: float
-    index: int = 0
-    switch_times: list[float] = field(default_factory=lambda: [0.0])
-    xi_from: FloatArray | None = None
-    _phi: dict[int, FloatArray] = field(default_factory=dict)
-    _steady: tuple[FloatArray, FloatArray, FloatArray] | None = None
+    def __init__(self, schedule: DampingSchedule, n: int, lambda0: FloatArray) -> None:
+        self.schedule = schedule
+        self.n = n
+        #: xi of every phase, (phases, n).
+        self.xis = np.array([p.xi_vector(n) for p in schedule.phases])
+        nb = len(lambda0)
+        self.nb = nb
+        #: Oscillation period 2 pi / sqrt(lambda0) [s], (B,).
+        self.period = 2.0 * np.pi / np.sqrt(lambda0)
+        #: Ramp time [s], (B,).
+        self.ramp = self.period / 4.0 if schedule.transition is None else np.full(nb, float(schedule.transition))
+        self.index = np.zeros(nb, dtype=np.int64)
+        self.switch = np.zeros(nb)
+        self.has_from = np.zeros(nb, dtype=bool)
+        self.xi_from = np.zeros((nb, n))
+        self.switch_times: list[list[float]] = [[0.0] for _ in range(nb)]
+        self._ramp_end = -np.inf  # latest end of a ramp in progress, over the batch
+        self._phi: dict[int, FloatArray] = {}
+        #: Whether each phase ends on an amplitude trigger, (phases,).
+        self.waits = np.array([p.until_amplitude is not None for p in schedule.phases])
+        self._update_checks(np.arange(nb))
+
+    def _update_checks(self, systems: np.ndarray) -> None:
+        """Earliest time each system's phase may end (inf: never), for :meth:`pending`."""
+        if not hasattr(self, "next_check"):
+            self.next_check = np.full(self.nb, np.inf)
+        for b in systems.tolist():
+            p = int(self.index[b])
+            ph = self.schedule.phases[p]
+            start = float(self.switch[b])
+            if p >= self.last:
+                when = np.inf
+            elif ph.duration is not None:
+                when = start + ph.duration
+            elif ph.periods is not None:
+                when = start + ph.periods * float(self.period[b])
+            elif ph.until_amplitude is not None:
+                when = start + float(self.ramp[b])
+            else:
+                when = np.inf
+            # a little early: the exact test (with its tolerance) is made by pending/advance
+            self.next_check[b] = when - 1e-6 * max(1.0, abs(when)) if np.isfinite(when) else when
 
     @property
-    def phase(self) -> Phase:
-        """The current phase."""
-        return self.schedule.phases[self.index]
+    def steady_after(self) -> float:
+        """Time from which no ramp is in progress for any system [s]."""
+        return self._ramp_end
 
-    def xi(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Damping ratio, its rate and its curvature at t, for the current phase (t >= its start)."""
-        target = self.xis[self.index]
-        start = self.switch_times[-1]
-        if self.xi_from is None or self.ramp == 0.0 or t >= start + self.ramp:
-            # hot path of every integration stage: no ramp in progress
-            if self._steady is None or self._steady[0] is not target:
-                zero = np.zeros_like(target)
-                self._steady = (target, zero, zero)
-            return self._steady
-        s, ds, dds = smoothstep5((t - start) / self.ramp)
+    def target(self) -> FloatArray:
+        """xi of each system's current phase, (B, n) (its value outside ramps)."""
+        return self.xis[self.index]
+
+    @property
+    def last(self) -> int:
+        """Index of the last phase."""
+        return len(self.schedule.phases) - 1
+
+    def xi(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Damping ratio, its rate and curvature at times t (any shape S), each (*S, B, n).
+
+        Valid for times at or after each system's last switch (the current phase).
+        """
+        tt = np.asarray(t, dtype=float)[..., None]  # (*S, 1)
+        target = self.xis[self.index]  # (B, n)
+        shape = tt.shape[:-1] + target.shape
+        if not self.has_from.any() or float(np.min(tt)) >= self._ramp_end:
+            zero = np.zeros(shape)
+            return np.broadcast_to(target, shape), zero, zero
+        ramp = np.where(self.ramp > 0.0, self.ramp, 1.0)
+        ramped = self.has_from & (self.ramp > 0.0) & (tt < self.switch + self.ramp)  # (*S, B)
+        s, ds, dds = smoothstep5((tt - self.switch) / ramp)
         diff = target - self.xi_from
-        return self.xi_from + s * diff, ds / self.ramp * diff, dds / self.ramp**2 * diff
+        r = ramped[..., None]
+        return (
+            np.where(r, self.xi_from + s[..., None] * diff, target),
+            np.where(r, (ds / ramp)[..., None] * diff, 0.0),
+            np.where(r, (dds / (ramp * ramp))[..., None] * diff, 0.0),
+        )
 
-    def _ramp_transition(self) -> FloatArray:
-        """State-transition matrix Phi of one joint's desired motion over the next ramp.
+    def _ramp_transition(self, p: int) -> FloatArray:
+        """Phi (B, 2, 2) of one joint's desired motion over the ramp from phase p into p + 1.
 
-        (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start; see
-        :func:`ramp_transition`. For per-mode xi: the mode with the smallest xi.
+        (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start (:func:`ramp_transition`);
+        for per-mode xi the mode with the smallest xi.
         """
-        cached = self._phi.get(self.index)
-        if cached is not None:
-            return cached
-        cur, nxt = self.xis[self.index], self.xis[self.index + 1]
-        i = int(np.argmin(cur))
-        Y = ramp_transition(float(cur[i]), float(nxt[i]), 2.0 * np.pi / self.period, self.ramp)
-        self._phi[self.index] = Y
-        return Y
+        cached = self._phi.get(p)
+        if cached is None:
+            cur, nxt = self.xis[p], self.xis[p + 1]
+            i = int(np.argmin(cur))
+            cached = self._phi[p] = ramp_transition(float(cur[i]), float(nxt[i]),
+                                                    2.0 * np.pi / self.period, self.ramp)
+        return cached
 
-    def trigger_amplitude(self, e: FloatArray, de: FloatArray, t: float, per_mode: bool = False) -> float:
-        """The amplitude an amplitude trigger compares with its target [rad].
+    def trigger_amplitude(self, e: FloatArray, de: FloatArray, t: float, systems: np.ndarray,
+                          per_mode: bool = False) -> FloatArray:
+        """The amplitude an amplitude trigger compares with its target [rad], per system.
 
-        For an amplitude-triggered phase followed by a ramp, the amplitude the oscillation will
-        have once the ramp into the next phase is over (:meth:`_ramp_transition`), so that the
-        sustain phase runs at the target; otherwise the envelope at xi(t). ``e = q_d - q*``.
+        For an amplitude-triggered phase followed by a ramp, the amplitude the oscillation
+        will have once the ramp into the next phase is over, so that the next phase runs at
+        the target; otherwise the envelope at xi(t) (SPEC §3's a_i for per-mode xi).
+
+        Args:
+            e: q_d - q* of the selected systems, (S, n).
+            de: dq_d of the selected systems, (S, n).
+            t: Time [s] (a step boundary).
+            systems: Indices of the selected systems, (S,).
+            per_mode: Whether the schedule gives different xi to different modes.
         """
-        p = self.phase
-        w0 = 2.0 * np.pi / self.period
-        lam0 = w0 * w0
-        zero = np.zeros_like(e)
-        last = self.index + 1 >= len(self.xis)
-        if per_mode or p.until_amplitude is None or last or self.ramp == 0.0:
-            xi = 0.0 if per_mode else float(self.xi(t)[0][0])
-            return float(np.max(envelope_amplitude(e, de, zero, lam0, xi)))
-        Phi = self._ramp_transition()
-        e2 = Phi[0, 0] * e + Phi[0, 1] * de
-        de2 = Phi[1, 0] * e + Phi[1, 1] * de
-        return float(np.max(envelope_amplitude(e2, de2, zero, lam0, float(self.xis[self.index + 1][0]))))
+        w0 = 2.0 * np.pi / self.period[systems]
+        lam0 = (w0 * w0)[:, None]
+        out = np.empty(len(systems))
+        index = self.index[systems]
+        for p in np.unique(index).tolist():
+            sel = index == p
+            ee, dd = e[sel], de[sel]
+            ph = self.schedule.phases[p]
+            if per_mode or ph.until_amplitude is None or p >= self.last or self.schedule.transition == 0.0:
+                xi = 0.0 if per_mode else self.xi(t)[0][systems[sel], :1]
+            else:
+                Phi = self._ramp_transition(p)[systems[sel]][:, None]  # (s, 1, 2, 2)
+                ee, dd = (Phi[..., 0, 0] * ee + Phi[..., 0, 1] * dd,
+                          Phi[..., 1, 0] * ee + Phi[..., 1, 1] * dd)
+                xi = float(self.xis[p + 1][0])
+            out[sel] = np.max(envelope_amplitude(ee, dd, 0.0, lam0[sel], xi), axis=1)
+        return out
 
-    def advance(self, t: float, amplitude: float) -> bool:
-        """Check the current phase's end condition at step boundary t; switch if met.
+    def pending(self, t: float) -> np.ndarray:
+        """Systems whose phase may end at step boundary t (not in the last phase, and armed).
 
-        ``amplitude`` is :meth:`trigger_amplitude` of the desired state at t.
+        An amplitude-triggered phase is armed once its own ramp is over.
+        """
+        out = self.next_check <= t
+        if not out.any():
+            return out
+        elapsed = t - self.switch
+        tol = 1e-9 * max(1.0, abs(t))
+        out &= self.index < self.last
+        for p in np.unique(self.index[out]).tolist():
+            ph = self.schedule.phases[p]
+            sel = out & (self.index == p)
+            if ph.until_amplitude is not None:
+                out[sel] = elapsed[sel] >= self.ramp[sel] - tol
+            elif ph.duration is None and ph.periods is None:
+                out[sel] = False
+        return out
+
+    def advance(self, t: float, amplitude: FloatArray, systems: np.ndarray
+                ) -> tuple[np.ndarray, dict[int, ConfigurationError]]:
+        """Check the end condition of the selected systems' phases at step boundary t; switch.
+
+        Args:
+            t: Time [s] (a step boundary).
+            amplitude: :meth:`trigger_amplitude` of the selected systems (NaN where unused).
+            systems: Indices of the selected systems (usually :meth:`pending`).
 
         Returns:
-            True if a switch happened.
+            The systems that switched, and the systems whose amplitude-triggered phase gave
+            up waiting (``max_duration``) with their errors.
         """
-        if self.index + 1 >= len(self.schedule.phases):
-            return False
-        p = self.phase
-        elapsed = t - self.switch_times[-1]
+        elapsed = t - self.switch[systems]
         tol = 1e-9 * max(1.0, abs(t))
-        done = False
-        if p.duration is not None:
-            done = elapsed >= p.duration - tol
-        elif p.periods is not None:
-            done = elapsed >= p.periods * self.period - tol
-        elif p.until_amplitude is not None and elapsed >= self.ramp - tol:
-            # growing if any mode injects energy (per-mode phases damp the other modes)
-            growing = float(np.min(self.xis[self.index])) < 0
-            done = amplitude >= p.until_amplitude if growing else amplitude <= p.until_amplitude
-            if not done and p.max_duration is not None and elapsed > p.max_duration:
-                raise ConfigurationError(
-                    f"phase '{p.name}' waited {elapsed:.3g} s for the amplitude to reach "
-                    f"{p.until_amplitude} rad but it is {amplitude:.3g} rad; choose a larger |xi| or "
-                    "a smaller target"
-                )
-        if done:
-            self.xi_from = self.xi(t)[0].copy()
-            self.index += 1
-            self.switch_times.append(t)
-        return done
+        done = np.zeros(len(systems), dtype=bool)
+        failures: dict[int, ConfigurationError] = {}
+        index = self.index[systems]
+        for p in np.unique(index).tolist():
+            sel = index == p
+            ph = self.schedule.phases[p]
+            if ph.duration is not None:
+                done[sel] = elapsed[sel] >= ph.duration - tol
+            elif ph.periods is not None:
+                done[sel] = elapsed[sel] >= ph.periods * self.period[systems[sel]] - tol
+            elif ph.until_amplitude is not None:
+                # growing if any mode injects energy (per-mode phases damp the other modes)
+                growing = float(np.min(self.xis[p])) < 0
+                a = amplitude[sel]
+                done[sel] = a >= ph.until_amplitude if growing else a <= ph.until_amplitude
+                if ph.max_duration is not None:
+                    late = ~done[sel] & (elapsed[sel] > ph.max_duration)
+                    for b, waited, amp in zip(systems[sel][late].tolist(), elapsed[sel][late].tolist(),
+                                              a[late].tolist(), strict=True):
+                        failures[b] = ConfigurationError(
+                            f"phase '{ph.name}' waited {waited:.3g} s for the amplitude to reach "
+                            f"{ph.until_amplitude} rad but it is {amp:.3g} rad; choose a larger |xi| "
+                            "or a smaller target"
+                        )
+        switched = systems[done]
+        if switched.size:
+            self.xi_from[switched] = self.xi(t)[0][switched]
+            self.index[switched] += 1
+            self.switch[switched] = t
+            self.has_from[switched] = True
+            for b in switched.tolist():
+                self.switch_times[b].append(t)
+            if self.schedule.transition != 0.0:
+                self._ramp_end = max(self._ramp_end, float(np.max(t + self.ramp[switched])))
+            self._update_checks(switched)
+        return switched, failures
 
-    def phase_spans(self, t_end: float) -> list[tuple[str, float, float]]:
-        """(name, start, end) of every phase entered so far."""
-        ends = self.switch_times[1:] + [t_end]
-        return [
-            (self.schedule.phases[i].name, self.switch_times[i], ends[i])
-            for i in range(len(self.switch_times))
-        ]
+    def phase_spans(self, b: int, t_end: float) -> list[tuple[str, float, float]]:
+        """(name, start, end) of every phase system b entered so far."""
+        times = self.switch_times[b]
+        ends = times[1:] + [t_end]
+        return [(self.schedule.phases[i].name, times[i], ends[i]) for i in range(len(times))]
+
+    def state_dict(self) -> dict[str, object]:
+        """Everything that evolves during a run (for checkpoints)."""
+        return {"index": self.index.copy(), "switch": self.switch.copy(), "has_from": self.has_from.copy(),
+                "xi_from": self.xi_from.copy(), "switch_times": [list(s) for s in self.switch_times],
+                "ramp_end": self._ramp_end}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore :meth:`state_dict`."""
+        self.index = np.array(state["index"])
+        self.switch = np.array(state["switch"])
+        self.has_from = np.array(state["has_from"])
+        self.xi_from = np.array(state["xi_from"])
+        self.switch_times = [list(s) for s in state["switch_times"]]  # type: ignore[attr-defined]
+        self._ramp_end = float(state["ramp_end"])  # type: ignore[arg-type]
+        self._update_checks(np.arange(self.nb))
 
 
 #: RK4 steps over one ramp in :func:`ramp_transition`.
@@ -362,7 +494,8 @@ def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: Array
     With equal xi the generator is n copies of this linear oscillator (eq. 21), so
     (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start, for every joint. xi(s) goes
     from ``xi_from`` to ``xi_to`` along :func:`smoothstep5` over ``ramp`` seconds; Phi is
-    integrated with :data:`RAMP_TRANSITION_STEPS` RK4 steps.
+    integrated with :data:`RAMP_TRANSITION_STEPS` RK4 steps of the generator's own
+    acceleration (:func:`sea_pin.laws.generator.acceleration`).
 
     Args:
         xi_from: Damping ratio before the ramp.
@@ -374,30 +507,24 @@ def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: Array
         Phi with shape ``broadcast(omega0, ramp).shape + (2, 2)``. Elementwise arithmetic
         only, so one system's Phi is the same whether computed alone or in a batch.
     """
-    w0 = np.asarray(omega0, dtype=float)
-    T = np.asarray(ramp, dtype=float)
-    w0, T = np.broadcast_arrays(w0, T)
+    from ..laws.generator import acceleration
+
+    w0, T = np.broadcast_arrays(np.asarray(omega0, dtype=float), np.asarray(ramp, dtype=float))
     h = T / RAMP_TRANSITION_STEPS
-    stiff = (-w0 * w0)[..., None]
+    lam = (w0 * w0)[..., None]
+    w = w0[..., None]
     Y = np.zeros(w0.shape + (2, 2))
     Y[..., 0, 0] = Y[..., 1, 1] = 1.0
-
-    def rhs(s: FloatArray, Y: FloatArray) -> FloatArray:
-        u = np.clip(s / T, 0.0, 1.0)  # smoothstep5's value (exactly 0 and 1 at the ends)
-        u2 = u * u
-        xi = xi_from + (xi_to - xi_from) * (u2 * u * (10.0 - 15.0 * u + 6.0 * u2))
-        out = np.empty_like(Y)
-        out[..., 0, :] = Y[..., 1, :]
-        out[..., 1, :] = stiff * Y[..., 0, :] + (-2.0 * xi * w0)[..., None] * Y[..., 1, :]
-        return out
-
+    hh = h[..., None, None]
     for k in range(RAMP_TRANSITION_STEPS):
-        s = k * h
-        k1 = rhs(s, Y)
-        k2 = rhs(s + 0.5 * h, Y + 0.5 * h[..., None, None] * k1)
-        k3 = rhs(s + 0.5 * h, Y + 0.5 * h[..., None, None] * k2)
-        k4 = rhs(s + h, Y + h[..., None, None] * k3)
-        Y = Y + (h / 6.0)[..., None, None] * (k1 + 2 * k2 + 2 * k3 + k4)
+        s0 = k * h
+
+        def rate(j: int, Yj: FloatArray, s0: FloatArray = s0) -> FloatArray:
+            u = smoothstep5((s0 + STAGE_TIMES[j] * h) / T)[0]
+            xi = (xi_from + (xi_to - xi_from) * u)[..., None]
+            return np.stack((Yj[..., 1, :], acceleration(Yj[..., 0, :], Yj[..., 1, :], xi, w, lam)), axis=-2)
+
+        Y = rk4_step(Y, hh, rate)
     return Y
 
 

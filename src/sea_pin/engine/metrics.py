@@ -1,23 +1,97 @@
-"""Evaluation criteria (paper §4.3, eq. 23-24; SPEC §7).
+r"""Evaluation criteria (paper §4.3, eq. 23-24; SPEC §7), pure and accumulated.
 
-Pure functions over sampled time series; integrals use the trapezoidal rule on
-the sample grid.
+.. math::
+
+    \beta = \frac{\int \lVert K - K_d(t)\rVert_F\,dt}{\int \lVert K\rVert_F\,dt}, \qquad
+    \alpha = \frac{\int \lVert\dot q(t)\rVert\,dt}{\int \lVert\dot\theta(t)\rVert\,dt}
+
+over an evaluation window, plus the eigenvalue variation max_t |lambda_1(K_eff, M(q(t))) -
+lambda0| / lambda0, tracking errors, motor energy and the limits of SPEC §6. Integrals use
+the trapezoidal rule on the sample grid.
+
+Each integrand is one function (:func:`speed`, :func:`stiffness_gap`, :func:`motor_power`),
+and one running integral (:class:`Trapezoid`) integrates it, whether over whole arrays (the
+pure functions :func:`motion_embodiment`, ...) or chunk by chunk inside the engine
+(:class:`Accumulator`). The running sums add sample after sample, so a run's numbers do not
+depend on how it is cut into chunks or on the batch it runs in.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
+from ..dynamics.shaping import first_eigenvalue_batch
 from ..errors import ConfigurationError
 
 
-def _trapz(y: FloatArray, t: FloatArray) -> float:
-    return float(np.trapezoid(y, t))
+# --------------------------------------------------------------------------- integrands
+def speed(v: FloatArray) -> FloatArray:
+    """Euclidean norm of joint velocities (..., n) -> (...) [rad/s] (the integrand of eq. 24)."""
+    return np.sqrt(np.sum(v * v, axis=-1))
+
+
+def stiffness_gap(K: FloatArray, K_d: FloatArray) -> FloatArray:
+    """||K - K_d||_F (..., n, n) -> (...) [Nm/rad] (the integrand of eq. 23's numerator).
+
+    K is diagonal (..., n) or a matrix (..., n, n).
+    """
+    K = np.asarray(K, float)
+    diff = -np.asarray(K_d, float)
+    if K.ndim == diff.ndim - 1:
+        idx = np.arange(K.shape[-1])
+        diff[..., idx, idx] += K
+    else:
+        diff = diff + K
+    return np.sqrt(np.sum(diff * diff, axis=(-2, -1)))
+
+
+def motor_power(tau_m: FloatArray, dtheta: FloatArray) -> FloatArray:
+    """Motor power tau_m . dtheta (..., n) -> (...) [W]."""
+    return np.sum(tau_m * dtheta, axis=-1)
+
+
+class Trapezoid:
+    """Running trapezoidal integrals of per-sample values over a masked set of samples.
+
+    Only intervals whose two end samples are both inside the mask count. The sums add one
+    interval after another, so splitting the samples into chunks does not change a bit.
+
+    Args:
+        shape: Shape of the values of one sample (e.g. (B,) for one number per system).
+    """
+
+    def __init__(self, shape: tuple[int, ...] = ()) -> None:
+        self.total = np.zeros(shape)
+        self._t: float | None = None
+        self._v = np.zeros(shape)
+        self._in = np.zeros(shape, dtype=bool)
+
+    def add(self, t: FloatArray, values: FloatArray, inside: np.ndarray | None = None) -> None:
+        """Add consecutive samples t (C,) with values (C, *shape) and mask (C, *shape)."""
+        inside = np.ones(values.shape, dtype=bool) if inside is None else inside
+        vals = np.where(inside, values, 0.0)
+        if self._t is not None:
+            t = np.concatenate(([self._t], t))
+            vals = np.concatenate((self._v[None], vals))
+            inside = np.concatenate((self._in[None], inside))
+        if len(t) >= 2:
+            dt = np.diff(t).reshape((-1,) + (1,) * (vals.ndim - 1))
+            pair = inside[1:] & inside[:-1]
+            rows = np.where(pair, dt * (vals[1:] + vals[:-1]) / 2.0, 0.0)
+            self.total = np.cumsum(np.concatenate((self.total[None], rows)), axis=0)[-1]
+        self._t, self._v, self._in = float(t[-1]), vals[-1].copy(), inside[-1].copy()
+
+
+# --------------------------------------------------------------------------- pure functions
+def _integral(t: ArrayLike, values: FloatArray) -> float:
+    acc = Trapezoid()
+    acc.add(np.asarray(t, float), values)
+    return float(acc.total)
 
 
 def motion_embodiment(t: ArrayLike, dq: ArrayLike, dtheta: ArrayLike) -> float:
@@ -30,11 +104,10 @@ def motion_embodiment(t: ArrayLike, dq: ArrayLike, dtheta: ArrayLike) -> float:
         dq: Link velocities [rad/s], shape (T, n).
         dtheta: Motor velocities [rad/s], shape (T, n).
     """
-    t = np.asarray(t, float)
-    den = _trapz(np.linalg.norm(np.asarray(dtheta, float), axis=-1), t)
+    den = _integral(t, speed(np.asarray(dtheta, float)))
     if den <= 0:
         raise ConfigurationError("motion embodiment undefined: the motors do not move in the window")
-    return _trapz(np.linalg.norm(np.asarray(dq, float), axis=-1), t) / den
+    return _integral(t, speed(np.asarray(dq, float))) / den
 
 
 def stiffness_embodiment(t: ArrayLike, K: ArrayLike, K_d: ArrayLike) -> float:
@@ -48,11 +121,9 @@ def stiffness_embodiment(t: ArrayLike, K: ArrayLike, K_d: ArrayLike) -> float:
         K_d: Desired stiffness lambda0 M(q_d(t)) [Nm/rad], shape (T, n, n).
     """
     t = np.asarray(t, float)
-    Km = np.asarray(K, float)
-    Km = np.diag(Km) if Km.ndim == 1 else Km
-    K_d = np.asarray(K_d, float)
-    num = _trapz(np.linalg.norm(Km[None] - K_d, axis=(1, 2)), t)
-    return num / (float(np.linalg.norm(Km)) * float(t[-1] - t[0]))
+    K = np.asarray(K, float)
+    norm = float(np.linalg.norm(K))
+    return _integral(t, stiffness_gap(K, K_d)) / (norm * float(t[-1] - t[0]))
 
 
 def eigenvalue_variation(lambda1: ArrayLike, lambda0: float) -> float:
@@ -62,56 +133,233 @@ def eigenvalue_variation(lambda1: ArrayLike, lambda0: float) -> float:
 
 def motor_energy(t: ArrayLike, tau_m: ArrayLike, dtheta: ArrayLike) -> tuple[float, float]:
     """Net int tau_m . dtheta dt and gross int |tau_m . dtheta| dt [J]."""
-    t = np.asarray(t, float)
-    p = np.sum(np.asarray(tau_m, float) * np.asarray(dtheta, float), axis=-1)
-    return _trapz(p, t), _trapz(np.abs(p), t)
-
-
-def sustain_window(
-    t: FloatArray, phase_spans: list[tuple[str, float, float]], period: float, ramp: float
-) -> tuple[float, float]:
-    """Default evaluation window: whole periods of the sustain phase (after its ramp).
-
-    The sustain phase is the one named "sustain"; without one, the whole run's whole
-    periods. If the sustain phase is shorter than a period, all of it is used.
-    """
-    span = next((s for s in phase_spans if s[0] == "sustain"), None)
-    if span is None:
-        t1, end = float(t[0]), float(t[-1])
-    else:
-        t1, end = span[1] + ramp, span[2]
-        t1 = min(t1, end)
-    whole = np.floor((end - t1) / period + 1e-9)
-    t2 = t1 + whole * period if whole >= 1 else end
-    return t1, min(t2, float(t[-1]))
+    p = motor_power(np.asarray(tau_m, float), np.asarray(dtheta, float))
+    return _integral(t, p), _integral(t, np.abs(p))
 
 
 def window_mask(t: FloatArray, window: tuple[float, float]) -> np.ndarray:
     """Boolean mask of samples inside [t1, t2] (with half-sample tolerance)."""
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    mask = (t >= window[0] - 0.5 * dt) & (t <= window[1] + 0.5 * dt)
-    if mask.sum() < 2:
-        raise ConfigurationError(
-            f"evaluation window {window} holds fewer than two samples; lengthen the sustain phase or the run"
-        )
-    return mask
+    return (t >= window[0] - 0.5 * dt) & (t <= window[1] + 0.5 * dt)
 
 
+# --------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class Metrics:
-    """Summary numbers of one run (SPEC §7). Angles [rad], energies [J]."""
+    """Summary numbers of one run over its evaluation window (SPEC §7). Angles [rad], energies [J].
 
-    alpha: float
-    beta: float
+    ``alpha`` is ``None`` when the motors do not move in the window; ``beta`` and the tracking
+    errors are ``None`` for laws without a reference motion.
+    """
+
+    alpha: float | None
+    beta: float | None
     eigenvalue_variation: float
-    max_link_tracking_error: float
-    max_motor_tracking_error: float
+    max_link_tracking_error: float | None
+    max_motor_tracking_error: float | None
     motor_energy: float
     motor_energy_abs: float
     window: tuple[float, float]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for JSON)."""
-        d = asdict(self)
-        d["window"] = list(self.window)
-        return d
+        return {"alpha": self.alpha, "beta": self.beta, "eigenvalue_variation": self.eigenvalue_variation,
+                "max_link_tracking_error": self.max_link_tracking_error,
+                "max_motor_tracking_error": self.max_motor_tracking_error,
+                "motor_energy": self.motor_energy, "motor_energy_abs": self.motor_energy_abs,
+                "window": list(self.window)}
+
+
+@dataclass(frozen=True)
+class LimitCheck:
+    """One of the limits of SPEC §6 over a run, per joint.
+
+    Attributes:
+        name: "spring_deflection" [rad], "motor_torque" [Nm] or "joint_range" [rad].
+        low: Smallest value reached per joint (joint range only; else ``None``).
+        high: Largest value reached per joint (|value| for deflection and torque).
+        limit: The limit per joint (``None`` entries: no limit); (lo, hi) pairs for the range.
+        first_time: Time of the first sample beyond a limit [s], or ``None``.
+        joints: Indices of the joints that went beyond their limit.
+    """
+
+    name: str
+    low: tuple[float, ...] | None
+    high: tuple[float, ...]
+    limit: tuple[Any, ...]
+    first_time: float | None
+    joints: tuple[int, ...]
+
+    @property
+    def exceeded(self) -> bool:
+        """Whether the limit was exceeded at some sample."""
+        return self.first_time is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (for JSON)."""
+        out: dict[str, Any] = {"max": list(self.high), "limit": list(self.limit), "exceeded": self.exceeded,
+                               "first_time": self.first_time, "joints": list(self.joints)}
+        if self.low is not None:
+            out["min"] = list(self.low)
+        return out
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+# --------------------------------------------------------------------------- accumulation
+class Accumulator:
+    """Every per-run number of a batch, accumulated chunk by chunk (the engine's metrics).
+
+    Args:
+        n: Joints per system.
+        K: Plant spring stiffness [Nm/rad], (B, n) (beta).
+        K_eff: Effective stiffness of the shaping [Nm/rad], (B, n, n) (eigenvalue variation).
+        lambda0: One-mode eigenvalue [1/s^2], (B,).
+        deflection_limit, torque_limit: Per joint [rad], [Nm], (B, n); inf = none.
+        joint_range: (n, 2) [rad]; +-inf = none.
+        mass: ``mass(q, systems)`` -> M(q) for samples q (N, n) of the given systems (N,).
+        keep: Also keep the lambda_1(q(t)) series.
+    """
+
+    def __init__(self, n: int, K: FloatArray, K_eff: FloatArray, lambda0: FloatArray,
+                 deflection_limit: FloatArray, torque_limit: FloatArray, joint_range: FloatArray,
+                 mass: Any, keep: bool) -> None:
+        nb = len(lambda0)
+        self.n, self.nb = n, nb
+        self.K, self.K_eff, self.lambda0 = K, K_eff, lambda0
+        self.limits = (deflection_limit, torque_limit)
+        self.joint_range = joint_range
+        self.mass, self.keep = mass, keep
+        self.alpha_num, self.alpha_den, self.beta_num = Trapezoid((nb,)), Trapezoid((nb,)), Trapezoid((nb,))
+        self.energy, self.energy_abs = Trapezoid((nb,)), Trapezoid((nb,))
+        self.win_first = np.full(nb, np.nan)
+        self.win_last = np.full(nb, np.nan)
+        self.win_count = np.zeros(nb, dtype=np.int64)
+        self.eig_max = np.zeros(nb)
+        self.max_link = np.zeros(nb)
+        self.max_motor = np.zeros(nb)
+        self.has_reference = False
+        self.max_amp = np.full(nb, -np.inf)
+        self.sustain_amp = np.full(nb, -np.inf)
+        self.high = {k: np.full((nb, n), -np.inf) for k in ("spring_deflection", "motor_torque", "q")}
+        self.q_low = np.full((nb, n), np.inf)
+        self.first = {k: np.full(nb, np.nan) for k in ("spring_deflection", "motor_torque", "joint_range")}
+        self.over = {k: np.zeros((nb, n), dtype=bool) for k in self.first}
+        self.lambda1: list[FloatArray] = []
+
+    def update(self, t: FloatArray, dt: float, q: FloatArray, dq: FloatArray, theta: FloatArray,
+               dtheta: FloatArray, tau_m: FloatArray, window: FloatArray, reference: Any) -> None:
+        """Add the samples t (C,) of a chunk (sample period dt [s]): states, torques (C, B, n).
+
+        ``window`` (B, 2) is each system's evaluation window (NaN while unknown); samples within
+        half a period of it count (:func:`window_mask`).
+        """
+        C = len(t)
+        tt = t[:, None]
+        in_w = np.isfinite(window[:, 0])[None] & (tt >= window[None, :, 0] - 0.5 * dt) \
+            & (tt <= window[None, :, 1] + 0.5 * dt)
+        self.alpha_num.add(t, speed(dq), in_w)
+        self.alpha_den.add(t, speed(dtheta), in_w)
+        p = motor_power(tau_m, dtheta)
+        self.energy.add(t, p)
+        self.energy_abs.add(t, np.abs(p))
+        # eigenvalue variation (measured q) and beta (reference q_d, else measured q)
+        if self.keep:
+            M_all = self.mass(q.reshape(-1, self.n), np.tile(np.arange(self.nb), C)).reshape(C, self.nb, self.n,
+                                                                                             self.n)
+            l1 = first_eigenvalue_batch(self.K_eff[None], M_all)
+            self.lambda1.append(l1)
+        cs, bs = np.nonzero(in_w)
+        if cs.size:
+            if self.keep:
+                l1w = l1[cs, bs]
+            else:
+                l1w = first_eigenvalue_batch(self.K_eff[bs], self.mass(q[cs, bs], bs))
+            np.maximum.at(self.eig_max, bs, np.abs(l1w - self.lambda0[bs]))
+            first = in_w & ~np.isfinite(self.win_first)[None]
+            started = first.any(axis=0)
+            self.win_first[started] = t[np.argmax(first[:, started], axis=0)]
+            anyw = in_w.any(axis=0)
+            self.win_last[anyw] = t[C - 1 - np.argmax(in_w[::-1, anyw], axis=0)]
+            self.win_count += in_w.sum(axis=0)
+        gap = np.zeros((C, self.nb))
+        if reference is not None:
+            self.has_reference = True
+            if cs.size:
+                Md = self.mass(reference.q[cs, bs], bs)
+                gap[cs, bs] = stiffness_gap(self.K[bs], self.lambda0[bs, None, None] * Md)
+            self.max_link = np.maximum(self.max_link, np.max(np.abs(q - reference.q), axis=(0, 2)))
+            if reference.theta is not None:
+                self.max_motor = np.maximum(self.max_motor, np.max(np.abs(theta - reference.theta), axis=(0, 2)))
+            if reference.amplitude is not None:
+                self.max_amp = np.maximum(self.max_amp, np.max(reference.amplitude, axis=0))
+                self.sustain_amp = np.maximum(self.sustain_amp,
+                                              np.max(np.where(in_w, reference.amplitude, -np.inf), axis=0))
+        self.beta_num.add(t, gap, in_w)
+        # limits
+        lo, hi = self.joint_range[:, 0], self.joint_range[:, 1]
+        checks = (("spring_deflection", np.abs(theta - q), self.limits[0]),
+                  ("motor_torque", np.abs(tau_m), self.limits[1]))
+        for key, value, limit in checks:
+            self.high[key] = np.maximum(self.high[key], np.max(value, axis=0))
+            self._mark(key, t, value > limit[None])
+        self.high["q"] = np.maximum(self.high["q"], np.max(q, axis=0))
+        self.q_low = np.minimum(self.q_low, np.min(q, axis=0))
+        self._mark("joint_range", t, (q < lo) | (q > hi))
+
+    def _mark(self, key: str, t: FloatArray, over: np.ndarray) -> None:
+        self.over[key] |= over.any(axis=0)
+        hit = over.any(axis=2)  # (C, B)
+        new = hit.any(axis=0) & np.isnan(self.first[key])
+        self.first[key][new] = t[np.argmax(hit[:, new], axis=0)]
+
+    # ------------------------------------------------------------------ per-system results
+    def metrics(self, b: int, window: tuple[float, float]) -> Metrics | None:
+        """System b's metrics over its ``window``, or ``None`` if it held fewer than two samples."""
+        if self.win_count[b] < 2:
+            return None
+        den = float(self.alpha_den.total[b])
+        norm = float(np.linalg.norm(self.K[b]))
+        ref = self.has_reference
+        return Metrics(
+            alpha=float(self.alpha_num.total[b]) / den if den > 0 else None,
+            beta=float(self.beta_num.total[b]) / (norm * float(self.win_last[b] - self.win_first[b])) if ref else None,
+            eigenvalue_variation=float(self.eig_max[b] / self.lambda0[b]),
+            max_link_tracking_error=float(self.max_link[b]) if ref else None,
+            max_motor_tracking_error=float(self.max_motor[b]) if ref else None,
+            motor_energy=float(self.energy.total[b]),
+            motor_energy_abs=float(self.energy_abs.total[b]),
+            window=(float(window[0]), float(window[1])),
+        )
+
+    def limit_checks(self, b: int) -> tuple[LimitCheck, ...]:
+        """System b's limit checks (SPEC §6)."""
+        out = []
+        for key, limit in zip(("spring_deflection", "motor_torque"), self.limits, strict=True):
+            out.append(LimitCheck(key, None, tuple(self.high[key][b].tolist()),
+                                  tuple(_finite_or_none(x) for x in limit[b]), _finite_or_none(self.first[key][b]),
+                                  tuple(np.flatnonzero(self.over[key][b]).tolist())))
+        rng = tuple(None if not (np.isfinite(lo) or np.isfinite(hi)) else (_finite_or_none(lo), _finite_or_none(hi))
+                    for lo, hi in self.joint_range)
+        out.append(LimitCheck("joint_range", tuple(self.q_low[b].tolist()), tuple(self.high["q"][b].tolist()), rng,
+                              _finite_or_none(self.first["joint_range"][b]),
+                              tuple(np.flatnonzero(self.over["joint_range"][b]).tolist())))
+        return tuple(out)
+
+    def amplitudes(self, b: int) -> tuple[float | None, float | None]:
+        """(largest desired amplitude of the run, largest in the window) [rad], or None."""
+        return _finite_or_none(self.max_amp[b]), _finite_or_none(self.sustain_amp[b])
+
+    def series(self) -> FloatArray | None:
+        """lambda_1(K_eff, M(q(t))) at every sample, (T, B), when kept."""
+        return np.concatenate(self.lambda1) if self.keep and self.lambda1 else None
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything accumulated so far (for checkpoints)."""
+        return {k: v for k, v in vars(self).items() if k not in ("mass",)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`."""
+        vars(self).update(state)

@@ -5,166 +5,165 @@ With delta = theta_d - q_d the filter reads
 .. math::
 
     D\dot\delta + K\delta = \tau_d, \qquad
-    \tau_d = M(q_d)\ddot q_d + n(q_d, \dot q_d)
+    \tau_d = M(q_d)\ddot q_d + n(q_d, \dot q_d) = \mathrm{RNEA}(q_d, \dot q_d, \ddot q_d)
             = -D_d\dot q_d - K_d(q_d - q^*) + n(q_d, \dot q_d),
 
-so the spring transmits exactly the desired joint torque and the Coriolis,
-centrifugal and gravity forces of the links are cancelled. Joints with D_i > 0
-carry delta_i as a state; joints with D_i = 0 are algebraic (delta_i = tau_d,i/K_i).
+so the spring transmits exactly the desired joint torque and the Coriolis, centrifugal and
+gravity forces of the links are cancelled. Joints with D_i > 0 carry delta_i as a state;
+joints with D_i = 0 are algebraic (delta_i = tau_d,i / K_i). Differentiating the filter gives
+the exact motor velocity and acceleration (:meth:`MotorFilter.motor_trajectory`), which need
+d tau_d/dt (and d^2 tau_d/dt^2 for D = 0 joints): :func:`torque_rates`.
 
-The methods work on one sample, arrays (n,), or on stacks of samples, arrays (..., n).
+Everything works on a batch of systems (leading axis B, joints last) and on whole chunks of
+samples at once, through the engine's Pinocchio backend.
 """
 
 from __future__ import annotations
 
-from functools import cached_property
+import math
+from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from .._validation import FloatArray
-from ..dynamics.model import SeaRobot
+from ..dynamics.rk4 import rk4_step
+from ..errors import ConfigurationError
+
+#: Step of the d tau_d/dt difference along the desired motion, as the largest joint motion
+#: s |dq_d| [rad] (see :func:`torque_rates`).
+FD_STEP = 3e-3
+
+_OFFSETS = np.array([-3.0, -2.0, -1.0, 1.0, 2.0, 3.0])
+
+
+def filter_substeps(stiffness: FloatArray, damping: FloatArray, dt: float) -> int:
+    """RK4 substeps per sample of the filter (and generator): h K/D <= 0.5 for every D > 0 joint."""
+    dyn = np.asarray(damping) > 0
+    rate = float(np.max(np.asarray(stiffness)[dyn] / np.asarray(damping)[dyn])) if dyn.any() else 0.0
+    return max(1, math.ceil(dt * rate / 0.5 - 1e-12))
+
+
+def torque_rates(rnea: Any, omega0: FloatArray, q: FloatArray, dq: FloatArray, ddq: FloatArray,
+                 dddq: FloatArray, ddddq: FloatArray | None = None
+                 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    r"""tau_d, d tau_d/dt and (with ``ddddq``) d^2 tau_d/dt^2 at samples (..., B, n) [Nm, Nm/s, Nm/s^2].
+
+    tau_d = RNEA(q_d, dq_d, ddq_d) (eq. 18). Its time derivatives are derivatives of
+    s -> RNEA(path(s)) at s = 0 along the Taylor path of the desired motion,
+    path(s) = (q + s dq + s^2/2 ddq, dq + s ddq + s^2/2 dddq, ddq + s dddq + s^2/2 ddddq) (the
+    quadratic terms only when the second derivative is asked for), from one batched RNEA call
+    at s = 0, +-1, +-2, +-3 steps: 6th-order central differences. RNEA is quadratic in
+    the velocity and linear in the acceleration, so only its dependence on q is truncated,
+    ~(s |dq|)^6 / 140 with s |dq| = :data:`FD_STEP`: 1e-13 relative, as exact as
+    ``computeRNEADerivatives`` (dtau/dq dq + dtau/dv ddq + M dddq) in double precision.
+
+    Args:
+        rnea: ``rnea(q, v, a)`` over (..., B, n) arrays (the backend's).
+        omega0: sqrt(lambda0) per system [rad/s], (B,); sets a floor on the step at rest.
+        q, dq, ddq, dddq, ddddq: The desired motion and its derivatives, (..., B, n).
+    """
+    scale = np.maximum(np.max(np.abs(dq), axis=-1), 1e-3 * omega0)  # (..., B)
+    s = (FD_STEP / scale)[..., None]  # (..., B, 1)
+    o = _OFFSETS.reshape((6,) + (1,) * q.ndim) * s  # (6, ..., B, 1)
+    if ddddq is None:
+        path = (q + o * dq, dq + o * ddq, ddq + o * dddq)
+    else:
+        h2 = 0.5 * o * o
+        path = (q + o * dq + h2 * ddq, dq + o * ddq + h2 * dddq, ddq + o * dddq + h2 * ddddq)
+    f = rnea(np.concatenate((q[None], path[0])), np.concatenate((dq[None], path[1])),
+             np.concatenate((ddq[None], path[2])))
+    tau, m3, m2, m1, p1, p2, p3 = f
+    dtau = ((p3 - m3) - 9.0 * (p2 - m2) + 45.0 * (p1 - m1)) / (60.0 * s)
+    if ddddq is None:
+        return tau, dtau, None
+    ddtau = (2.0 * (p3 + m3) - 27.0 * (p2 + m2) + 270.0 * (p1 + m1) - 490.0 * tau) / (180.0 * s * s)
+    return tau, dtau, ddtau
 
 
 class MotorFilter:
-    """The motor filter of one robot.
+    """The motor filter of a batch of systems.
 
     Args:
-        robot: The SEA robot (its K and D are used).
+        K: Nominal spring stiffness [Nm/rad], (B, n).
+        D: Nominal spring damping [Nms/rad], (B, n); which joints have D = 0 must be the same
+            for every system of the batch.
     """
 
-    def __init__(self, robot: SeaRobot) -> None:
-        self.robot = robot
-        self.K = robot.params.stiffness
-        self.D = robot.params.damping
-        #: Joints whose filter is a differential equation (D_i > 0).
-        self.dynamic = self.D > 0
-        self.K_dyn = self.K[self.dynamic]
-        self.D_dyn = self.D[self.dynamic]
+    def __init__(self, K: FloatArray, D: FloatArray) -> None:
+        self.K = np.asarray(K, float)
+        self.D = np.asarray(D, float)
+        dyn = self.D > 0
+        if np.any(dyn != dyn[:1]):
+            raise ConfigurationError(
+                "the systems of a batch must agree on which joints have spring damping D = 0 "
+                f"(damping {self.D.tolist()}); run them in separate batches"
+            )
+        #: Joints whose filter is a differential equation (D_i > 0), (n,).
+        self.dynamic = dyn[0]
+        self.algebraic = ~self.dynamic
+        self.K_dyn = self.K[:, self.dynamic]
+        self.D_dyn = self.D[:, self.dynamic]
 
     @property
-    def rate(self) -> float:
-        """Fastest filter pole max K_i/D_i [1/s] (0 if every joint is algebraic)."""
-        return float(np.max(self.K_dyn / self.D_dyn)) if self.dynamic.any() else 0.0
-
-    @cached_property
-    def _pool(self) -> pin.ModelPool:
-        """One model/data pair for Pinocchio's batched RNEA (used with one thread)."""
-        return pin.ModelPool(self.robot.model, 1)
-
-    def torque(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
-        """Desired joint torque tau_d = RNEA(q_d, dq_d, ddq_d) [Nm] (eq. 18)."""
-        if np.ndim(q) == 1:
-            return np.array(pin.rnea(self.robot.model, self.robot.data, q, dq, ddq))
-        shape = np.shape(q)
-        n = shape[-1]
-        Q, V, A = (np.reshape(x, (-1, n)) for x in (q, dq, ddq))
-        tau = np.empty(Q.shape)
-        # Pinocchio takes one sample per column; the transposes are (n, N) views
-        pin.rneaInParallel(1, self._pool, Q.T, V.T, A.T, tau.T)
-        return tau.reshape(shape)
-
-    def torque_rate(
-        self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """tau_d and d tau_d/dt = dtau/dq dq + dtau/dv ddq + M dddq [Nm, Nm/s] (SPEC §4)."""
-        model, data = self.robot.model, self.robot.data
-        shape = np.shape(q)
-        n = shape[-1]
-        Q, V, A, J = (np.reshape(x, (-1, n)) for x in (q, dq, ddq, dddq))
-        dtau_dq = np.empty((len(Q), n, n))
-        dtau_dv = np.empty_like(dtau_dq)
-        M = np.empty_like(dtau_dq)
-        for k in range(len(Q)):
-            # the returned matrices are views of `data`: copy them before the next call
-            dtau_dq[k], dtau_dv[k], M[k] = pin.computeRNEADerivatives(model, data, Q[k], V[k], A[k])
-        M = np.triu(M) + np.triu(M, 1).swapaxes(1, 2)  # only M's upper triangle is filled in
-        dtau = (
-            np.einsum("kij,kj->ki", dtau_dq, V)
-            + np.einsum("kij,kj->ki", dtau_dv, A)
-            + np.einsum("kij,kj->ki", M, J)
-        )
-        return self.torque(q, dq, ddq), dtau.reshape(shape)
+    def needs_snap(self) -> bool:
+        """Whether d^2 tau_d/dt^2 (and so the fourth derivative of q_d) is needed (D = 0 joints)."""
+        return bool(self.algebraic.any())
 
     def delta_rate(self, delta_dyn: FloatArray, tau: FloatArray) -> FloatArray:
-        """D delta/dt = D^-1 (tau_d - K delta) for the joints with D > 0."""
+        """d delta/dt = D^-1 (tau_d - K delta) of the joints with D > 0 (eq. 17)."""
         return (tau[..., self.dynamic] - self.K_dyn * delta_dyn) / self.D_dyn
 
     def initial_delta(self, tau: FloatArray) -> FloatArray:
-        """Quasi-static start delta(0) = K^-1 tau_d(0) for the dynamic joints."""
+        """Quasi-static start delta(0) = K^-1 tau_d(0) of the dynamic joints, (B, n_dyn)."""
         return tau[..., self.dynamic] / self.K_dyn
 
-    def rk4_step(self, delta_dyn: FloatArray, tau_stages: FloatArray, h: float) -> FloatArray:
-        """One RK4 step of length h [s] of the dynamic joints' filter.
-
-        Args:
-            delta_dyn: Filter state at the step's start, (..., n_dyn).
-            tau_stages: tau_d at the four RK4 stages (t, the two at t + h/2, t + h), (..., 4, n).
-            h: Step [s].
-
-        Returns:
-            The state after the step, (..., n_dyn).
-        """
-        d1 = self.delta_rate(delta_dyn, tau_stages[..., 0, :])
-        d2 = self.delta_rate(delta_dyn + 0.5 * h * d1, tau_stages[..., 1, :])
-        d3 = self.delta_rate(delta_dyn + 0.5 * h * d2, tau_stages[..., 2, :])
-        d4 = self.delta_rate(delta_dyn + h * d3, tau_stages[..., 3, :])
-        return delta_dyn + (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-
-    def integrate(self, delta0_dyn: FloatArray, tau_stages: FloatArray, h: float) -> FloatArray:
-        r"""Filter state after each of a sequence of RK4 steps, all at once.
+    def integrate(self, delta0: FloatArray, tau_stages: FloatArray, h: float) -> FloatArray:
+        r"""Filter states after each of a sequence of RK4 steps of length h [s].
 
         The filter is linear, so one RK4 step is affine in the state,
-        :math:`\delta_{s+1} = R\,\delta_s + g_s` per joint, with the amplification
-        R = :meth:`rk4_step` (delta = 1, tau = 0) (the Taylor polynomial of exp(-h K/D) to fourth
-        order) and the forcing :math:`g_s` = :meth:`rk4_step` (delta = 0, tau_s). The
-        recurrence is solved by a parallel prefix scan: after the pass with offset o, entry s
-        holds the sum over the last 2o forcing terms, :math:`\sum_{i} R^{s-i} g_i`, so
-        ceil(log2 N) vectorised passes cover all N steps.
+        :math:`\delta_{s+1} = R\,\delta_s + g_s` per joint and system, with R and g_s from
+        :func:`~sea_pin.dynamics.rk4.rk4_step` itself (state 1 without forcing, state 0 with
+        the stage torques); the recurrence then runs sample by sample, so the result does not
+        depend on how a run is cut into chunks.
 
         Args:
-            delta0_dyn: State before the first step, (n_dyn,).
-            tau_stages: tau_d at the RK4 stages of every step, (N, 4, n).
+            delta0: State before the first step, (B, n_dyn).
+            tau_stages: tau_d at the four RK4 stages of every step, (N, 4, B, n).
             h: Step [s].
 
         Returns:
-            The state after each step, (N, n_dyn).
+            The state after each step, (N, B, n_dyn).
         """
-        n_dyn = len(self.K_dyn)
-        R = self.rk4_step(np.ones(n_dyn), np.zeros((4, len(self.K))), h)
-        y = self.rk4_step(np.zeros(n_dyn), tau_stages, h)
-        y[:1] += R * delta0_dyn
-        power, offset = R, 1
-        while offset < len(y):
-            y[offset:] = y[offset:] + power * y[:-offset]
-            power, offset = power * power, 2 * offset
-        return y
+        zero = np.zeros(tau_stages.shape[2:])
+        R = rk4_step(np.ones_like(delta0), h, lambda j, d: self.delta_rate(d, zero))
+        g = rk4_step(np.zeros(tau_stages.shape[:1] + delta0.shape), h,
+                     lambda j, d: self.delta_rate(d, tau_stages[:, j]))
+        out = np.empty_like(g)
+        d = delta0
+        for s in range(len(g)):
+            d = R * d + g[s]
+            out[s] = d
+        return out
 
-    def motor_trajectory(
-        self,
-        q: FloatArray,
-        dq: FloatArray,
-        ddq: FloatArray,
-        delta_dyn: FloatArray,
-        tau: FloatArray,
-        dtau: FloatArray,
-        ddtau: FloatArray | None,
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """theta_d, dtheta_d, ddtheta_d from the filter state and the desired torque.
+    def motor_trajectory(self, q: FloatArray, dq: FloatArray, ddq: FloatArray, delta_dyn: FloatArray,
+                         tau: FloatArray, dtau: FloatArray, ddtau: FloatArray | None
+                         ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """theta_d, dtheta_d, ddtheta_d from the filter state and the desired torque (..., B, n).
 
-        ``ddtau`` (second derivative of tau_d) is only used by joints with D = 0.
+        ``ddtau`` (second derivative of tau_d) is needed only for joints with D = 0.
         """
         delta = np.empty(np.shape(q))
         ddelta = np.empty_like(delta)
         dddelta = np.empty_like(delta)
-        dyn = self.dynamic
+        dyn, alg = self.dynamic, self.algebraic
         delta[..., dyn] = delta_dyn
-        ddelta[..., dyn] = (tau[..., dyn] - self.K_dyn * delta_dyn) / self.D_dyn
+        ddelta[..., dyn] = self.delta_rate(delta_dyn, tau)
         dddelta[..., dyn] = (dtau[..., dyn] - self.K_dyn * ddelta[..., dyn]) / self.D_dyn
-        alg = ~dyn
         if alg.any():
-            assert ddtau is not None
-            delta[..., alg] = tau[..., alg] / self.K[alg]
-            ddelta[..., alg] = dtau[..., alg] / self.K[alg]
-            dddelta[..., alg] = ddtau[..., alg] / self.K[alg]
+            if ddtau is None:
+                raise ConfigurationError("joints with D = 0 need d^2 tau_d/dt^2 (ddtau)")
+            K = self.K[:, alg]
+            delta[..., alg] = tau[..., alg] / K
+            ddelta[..., alg] = dtau[..., alg] / K
+            dddelta[..., alg] = ddtau[..., alg] / K
         return q + delta, dq + ddelta, ddq + dddelta

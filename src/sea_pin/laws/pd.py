@@ -2,32 +2,97 @@ r"""Motor PD controller with feed-forward (paper eq. 19-20, SPEC §5).
 
 .. math::
 
-    \tau_m = B\ddot\theta_d - K_P(\theta - \theta_d) - K_D(\dot\theta - \dot\theta_d) + \tau_v,
+    \tau_m = \underbrace{B\ddot\theta_d + \tau_v}_{\text{feed-forward}}
+             \underbrace{- K_P(\theta - \theta_d) - K_D(\dot\theta - \dot\theta_d)}_{\text{feedback}},
     \qquad \tau_v = M(q_d)\ddot q_d + n(q_d, \dot q_d) = \tau_d .
 
-The controller is sampled at ``rate_hz`` and its output held (zero-order hold).
+The feedback is sampled at the controller rate and held (zero-order hold); the feed-forward
+is a precomputed signal that the laws apply at the integrator's stage times
+(:func:`stage_feedforward`). Every function works on (n,) or (..., n) arrays.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._validation import FloatArray
-from ..dynamics.parameters import SeaParameters
+from ..errors import ConfigurationError
 
 
-def motor_torque(
-    params: SeaParameters,
-    theta: FloatArray,
-    dtheta: FloatArray,
-    theta_d: FloatArray,
-    dtheta_d: FloatArray,
-    ddtheta_d: FloatArray,
-    tau_v: FloatArray,
-) -> FloatArray:
-    """Motor torque tau_m [Nm] of eq. (19); works on (n,) or (..., n) arrays."""
-    assert params.kd is not None
-    return (
-        params.motor_inertia * ddtheta_d
-        - params.kp * (theta - theta_d)
-        - params.kd * (dtheta - dtheta_d)
-        + tau_v
-    )
+def pd_feedback(kp: FloatArray, kd: FloatArray, theta: FloatArray, dtheta: FloatArray,
+                theta_d: FloatArray, dtheta_d: FloatArray) -> FloatArray:
+    """Feedback part of eq. (19), -K_P (theta - theta_d) - K_D (dtheta - dtheta_d) [Nm]."""
+    return -kp * (theta - theta_d) - kd * (dtheta - dtheta_d)
+
+
+def feedforward(motor_inertia: FloatArray, ddtheta_d: FloatArray, tau_v: FloatArray) -> FloatArray:
+    """Feed-forward part of eq. (19)-(20), B ddtheta_d + tau_v [Nm]."""
+    return motor_inertia * ddtheta_d + tau_v
+
+
+def motor_torque(kp: FloatArray, kd: FloatArray, motor_inertia: FloatArray, theta: FloatArray,
+                 dtheta: FloatArray, theta_d: FloatArray, dtheta_d: FloatArray, ddtheta_d: FloatArray,
+                 tau_v: FloatArray) -> FloatArray:
+    """Motor torque tau_m [Nm] of eq. (19): feedback plus feed-forward."""
+    return pd_feedback(kp, kd, theta, dtheta, theta_d, dtheta_d) + feedforward(motor_inertia, ddtheta_d, tau_v)
+
+
+#: Feed-forward modes of the sampled controller (see :func:`stage_feedforward`).
+FEEDFORWARD_MODES = ("continuous", "average", "sample")
+
+
+def stage_fractions(substeps: int) -> FloatArray:
+    """Times of the RK4 stages within one sample period, as fractions u = j / (2 substeps)."""
+    return np.arange(2 * substeps + 1) / (2.0 * substeps)
+
+
+def stage_feedforward(ff: FloatArray, feedforward: str, substeps: int, *, first: bool = True,
+                      last: bool = True) -> FloatArray:
+    """Sampled feed-forward ff (T, ...) at the RK4 stage times, shape (T, 2m+1, ...).
+
+    Row k, column j is the feed-forward applied at t_k + u_j dt (:func:`stage_fractions`).
+    The PD part of eq. (19) is always sampled at t_k and held; the feed-forward is
+
+    * ``"continuous"`` (default): a continuous signal, as from an inner current loop fed with
+      the precomputed trajectory, here the quadratic through the samples k-1, k, k+1 (linear
+      on the run's first interval). Its error is O(dt^3): the simulated links follow q_d to
+      ~1e-6 rad on paper-hw at 1 kHz, so the two links coincide as in the paper's Fig. 6-7.
+    * ``"average"``: held at its trapezoidal mean over [t_k, t_k+1] (a ZOH without the
+      half-sample lag; ~1e-4 rad link error on paper-hw).
+    * ``"sample"``: held at its value at t_k (a plain ZOH; ~4e-4 rad).
+
+    The run's last sample is held at ff[T-1] in every mode.
+
+    Args:
+        ff: Feed-forward at consecutive samples (rows).
+        feedforward: One of :data:`FEEDFORWARD_MODES`.
+        substeps: Plant RK4 steps per sample.
+        first: Whether row 0 is the run's first sample (else it is only the previous sample of
+            a chunk, and rows 1 .. are evaluated).
+        last: Whether the last row is the run's last sample (else it is only the next sample).
+
+    Returns:
+        The stage values of the rows that are evaluated: all rows, without row 0 unless
+        ``first`` and without the last row unless ``last``.
+    """
+    if feedforward not in FEEDFORWARD_MODES:
+        raise ConfigurationError(f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}")
+    T = ff.shape[0]
+    J = 2 * substeps + 1
+    if feedforward == "sample":
+        out = np.repeat(ff[:, None], J, axis=1)
+    elif feedforward == "average":
+        held = np.array(ff)
+        held[:-1] = 0.5 * (ff[:-1] + ff[1:])
+        out = np.repeat(held[:, None], J, axis=1)
+    else:
+        u = stage_fractions(substeps).reshape((1, J) + (1,) * (ff.ndim - 1))
+        out = np.repeat(ff[:, None], J, axis=1)
+        if T >= 2 and first:
+            out[0] = (1.0 - u[0]) * ff[0] + u[0] * ff[1]
+        if T >= 3:
+            prev, cur, nxt = ff[:-2, None], ff[1:-1, None], ff[2:, None]
+            out[1:-1] = 0.5 * u * (u - 1.0) * prev + (1.0 - u * u) * cur + 0.5 * u * (u + 1.0) * nxt
+    if last:
+        out[-1] = ff[-1]
+    return out[(0 if first else 1) : (T if last else T - 1)]

@@ -319,6 +319,8 @@ def evaluate_stiffness(
     except ConfigurationError:  # e.g. the generator diverged or an amplitude never reached
         return Evaluation(key, math.nan, math.nan, "failed", stage)
     summary = result.summary
+    if result.metrics is None or result.alpha is None or result.beta is None:
+        return Evaluation(key, math.nan, math.nan, "no-sustain", stage)
     sustain = next((p for p in summary["phases"] if p[0] == "sustain"), None)
     planned = _sustain_length(experiment, summary["period"])
     short = planned is not None and sustain is not None and (

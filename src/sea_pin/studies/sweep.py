@@ -1,24 +1,30 @@
 """Stiffness sweeps: alpha and beta over a grid of spring stiffnesses (paper Fig. 4-5).
 
-For every grid point (k1[i], k2[j]) the robot gets that stiffness, lambda0 is
-recomputed by eigenmode shaping (eq. 22) and the base experiment's schedule is run.
-Sweeps need the amplitude-triggered excitation (SPEC §3) so that every point is
-compared at the same oscillation amplitude.
+For every grid point the robot gets that stiffness on two of its joints (the others keep
+their file values), lambda0 is recomputed by eigenmode shaping (eq. 22) and the base
+experiment's schedule is run. Sweeps need the amplitude-triggered excitation (SPEC §3) so
+that every point is compared at the same oscillation amplitude.
 
-Points are run in batches, by the batched engine (:mod:`sea_pin.engine.batch`) or by the
-reference single-run path (:func:`sea_pin.studies.experiment.run_experiment`); batches may
-go to any :class:`concurrent.futures.Executor` (a process pool, or dask's
-``Client.get_executor()``). With ``out_dir`` every finished point is written to
-``out_dir/points/`` atomically, so an interrupted sweep resumes where it stopped.
+The grid is cut into shards (batches of points) that the engine advances together
+(:mod:`sea_pin.engine`); shards may go to any :class:`concurrent.futures.Executor` (a process
+pool, or dask's ``Client.get_executor()``). With ``out_dir`` every finished point is written
+to ``out_dir/points/`` and every shard checkpoints its state to ``out_dir/checkpoints/`` at
+most every ``checkpoint_every`` seconds, so a killed sweep resumes mid-run (``resume=True``)
+and gives the same bits as an uninterrupted one.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import hashlib
+import io
 import json
+import multiprocessing
 import os
+import queue
 import sys
-from collections.abc import Callable
+import zipfile
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,20 +32,25 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector
+from .._io import atomic_write
+from .._validation import FloatArray
+from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
-from ..dynamics.shaping import shape_robot
-from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
-from .experiment import Experiment, atomic_write, auto_substeps, run_experiment
+from ..engine.budget import check_work, limits, samples
+from ..engine.loop import Checkpoint, Engine, auto_substeps, make_systems
+from ..engine.results import RunResult, json_safe
+from ..errors import ConfigurationError, ParameterError, SeaPinError
+from ..laws.motor_filter import filter_substeps
+from .experiment import Experiment
 
-#: Engines accepted by :func:`run_sweep`.
-ENGINES = ("batch", "reference")
+#: A progress argument: None (a bar on a terminal), a bool, or a callback(done, total) in
+#: simulated system-seconds.
+ProgressArg = bool | None | Callable[[float, float], None]
 
-#: Per-point summary keys kept as float arrays in a :class:`SweepResult`.
+#: Per-point numbers kept as arrays by :class:`SweepResult` (from each point's summary).
 FLOAT_KEYS = ("alpha", "beta", "eigenvalue_variation", "lambda0", "max_link_tracking_error",
-              "max_motor_tracking_error", "motor_energy", "max_amplitude")
-
-ProgressArg = bool | None | Callable[[int, int], None]
+              "max_motor_tracking_error", "motor_energy", "max_amplitude", "sustain_amplitude",
+              "motor_loop_margin")
 
 
 # --------------------------------------------------------------------- validation
@@ -50,7 +61,7 @@ def check_sweep_experiment(base: Experiment) -> DampingSchedule:
         ConfigurationError: Passive runs, an explicit lambda0, or a timed excitation.
     """
     if base.passive:
-        raise ConfigurationError("a sweep needs a controlled run; set passive = false")
+        raise ConfigurationError("a sweep needs a controlled run; set law = \"paper\"")
     if base.lambda0 is not None:
         raise ConfigurationError(
             f"lambda0={base.lambda0} is fixed in the experiment, but a sweep recomputes lambda0 "
@@ -91,6 +102,8 @@ def parse_grid(text: str, name: str = "k") -> FloatArray:
         raise ParameterError(hint)
     if count == 1 and start != stop:
         raise ParameterError(f"{hint} (COUNT=1 needs START == STOP)")
+    if count > limits().work:
+        raise ParameterError(f"{hint} (COUNT={count} is beyond any affordable sweep)")
     return np.linspace(start, stop, count)
 
 
@@ -102,93 +115,78 @@ def _grid_axis(values: ArrayLike, name: str) -> FloatArray:
     return arr
 
 
-# ------------------------------------------------------------------ single points
-def point_summary(summary: dict[str, Any], final_state: FloatArray) -> dict[str, Any]:
-    """The per-point record of a sweep, from a run's ``summary`` (JSON-safe)."""
-    out: dict[str, Any] = {k: float(summary[k]) for k in FLOAT_KEYS}
-    out.update(
-        status=summary["status"],
-        reason="" if summary["status"] == "ok" else
-        "limits exceeded: " + ", ".join(summary["limits"]["exceeded"]),
-        window=list(summary["window"]),
-        phases=[list(p) for p in summary["phases"]],
-        motor_loop_margin=float(summary["motor_loop_margin"]),
-        final_state=[float(x) for x in final_state],
-    )
-    return out
+def resolve_joints(robot: SeaRobot, joints: Sequence[int | str]) -> tuple[int, ...]:
+    """Joint indices from indices or names; two distinct joints of the robot.
+
+    Raises:
+        ParameterError: Unknown names, indices out of range, or not two distinct joints.
+    """
+    out = []
+    for j in joints:
+        if isinstance(j, str) and not j.lstrip("-").isdigit():
+            if j not in robot.joint_names:
+                raise ParameterError(f"joint {j!r} is not a joint of '{robot.name}'; joints: {robot.joint_names}")
+            out.append(robot.joint_names.index(j))
+        else:
+            i = int(j)
+            if not 0 <= i < robot.n:
+                raise ParameterError(f"joint index {i} is out of range 0..{robot.n - 1} for '{robot.name}' "
+                                     f"(joints: {robot.joint_names})")
+            out.append(i)
+    if len(out) != 2 or out[0] == out[1]:
+        raise ParameterError(f"a k1 x k2 sweep needs two distinct joints, got {list(joints)}")
+    return tuple(out)
 
 
-def failed_point(stiffness: FloatArray, exc: SeaPinError, lambda0: float = float("nan")) -> dict[str, Any]:
-    """The record of a point whose run raised ``exc``."""
-    out: dict[str, Any] = {k: float("nan") for k in FLOAT_KEYS}
-    out.update(lambda0=float(lambda0),
-               status="diverged" if isinstance(exc, DivergenceError) else "failed",
-               reason=f"{type(exc).__name__}: {exc}", window=[], phases=[],
-               motor_loop_margin=float("nan"), final_state=[])
-    return out
-
-
-def run_point_reference(base: Experiment, stiffness: ArrayLike, robot: Any = None,
-                        keep_trajectory: bool = False) -> tuple[dict[str, Any], Any]:
-    """Run one point on the reference path; returns ``(record, ExperimentResult or None)``."""
-    robot = robot or base.load_robot()
-    k = as_vector(stiffness, robot.n, "stiffness")
-    exp = base.replace(sea={"stiffness": [float(x) for x in k]})
-    try:
-        rk = robot.with_stiffness(k)
-        # a diverging state may overflow inside one RK4 step before the check reports it
-        with np.errstate(over="ignore", invalid="ignore"):
-            res = run_experiment(exp, robot=rk)
-    except SeaPinError as exc:
-        try:
-            lam = shape_robot(rk, mode=base.mode, lambda0=base.lambda0).lambda0
-        except (SeaPinError, UnboundLocalError):
-            lam = float("nan")
-        return failed_point(k, exc, lam), None
-    final = np.concatenate((res.q[-1], res.dq[-1], res.theta[-1], res.dtheta[-1]))
-    return point_summary(res.summary, final), (res if keep_trajectory else None)
+def stiffness_vectors(robot: SeaRobot, joints: tuple[int, ...], pairs: FloatArray) -> FloatArray:
+    """Full stiffness vectors (m, n): the robot's own, with ``joints`` set to each row of pairs."""
+    ks = np.tile(np.asarray(robot.params.stiffness, float), (len(pairs), 1))
+    ks[:, list(joints)] = pairs
+    return ks
 
 
 def grid_substeps(base: Experiment, stiffness_list: ArrayLike) -> int:
-    """One plant step for a whole sweep, the finest auto_substeps over its stiffness vectors.
+    """One plant step for a whole sweep: the finest :func:`auto_substeps` over its stiffness vectors.
 
-    See :func:`sea_pin.studies.experiment.auto_substeps`. Every grid point is then integrated with the
-    same step (comparable numerics), and the batched engine advances the whole grid as one
-    group instead of one group per step size. Points whose rest configuration cannot be held
-    are skipped here (they fail in the run).
+    Every grid point is then integrated with the same step (comparable numerics), so that a
+    point's numbers do not depend on the batch it runs in. Points whose stiffness cannot be
+    used are skipped here (they fail in the run).
     """
     robot = base.load_robot()
-    best = 1
+    best = 1.0
     for k in np.atleast_2d(np.asarray(stiffness_list, dtype=float)):
-        candidate = robot.with_stiffness(k)
         try:
-            shaping = shape_robot(candidate, mode=base.mode)
+            best = max(best, auto_substeps(robot.with_stiffness(k)))
         except SeaPinError:
             continue
-        best = max(best, auto_substeps(candidate, shaping))
-    return best
+    if not best <= 1e9:
+        raise ConfigurationError(f"the stiffest grid point needs {best:.3g} RK4 substeps per sample; "
+                                 "lower the stiffness range or give substeps explicitly")
+    return int(best)
 
 
-def run_stiffness_batch(base: Experiment, stiffness_list: ArrayLike, *, engine: str = "batch",
-                        keep_trajectories: bool = False, num_threads: int | None = None
-                        ) -> list[dict[str, Any]]:
-    """Run ``base`` at every stiffness vector of ``stiffness_list`` (m, n).
+# ------------------------------------------------------------------ running points
+def run_points(base: Experiment, stiffness_list: ArrayLike, *, keep_trajectories: bool = False,
+               num_threads: int | None = None, checkpoint: Path | None = None, checkpoint_every: float = 30.0,
+               progress: Callable[[float], None] | None = None) -> list[RunResult]:
+    """Run ``base`` at every stiffness vector of ``stiffness_list`` (m, n), batched on the engine.
+
+    Points are grouped by the filter's substeps (h K/D <= 0.5), which a batch shares; each
+    group is one engine run. A point's numbers do not depend on its group or batch when the
+    plant's substeps are given (``base.substeps``; see :func:`grid_substeps`).
 
     Args:
-        base: The experiment (its schedule, seed, duration, controller).
+        base: The experiment (its law, schedule, seed, duration, controller).
         stiffness_list: One stiffness vector [Nm/rad] per row.
-        engine: "batch" (all rows advanced together) or "reference" (one by one).
-        keep_trajectories: Also return the time series (key "trajectory" of each record).
-        num_threads: Pinocchio threads of the batched engine (default: see
-            :func:`sea_pin.engine.batch.run_batch`).
+        keep_trajectories: Keep each point's time series.
+        num_threads: Pinocchio threads.
+        checkpoint: Checkpoint file stem (one file per group), or ``None``.
+        checkpoint_every: Least time between checkpoints [s].
+        progress: Called with simulated system-seconds after every chunk.
 
     Returns:
-        One record per row: alpha, beta, eigenvalue_variation, lambda0, tracking errors,
-        status ("ok", "limit", "diverged", "failed") and reason, final_state.
+        One result per row, in order.
     """
-    if engine not in ENGINES:
-        raise ParameterError(f"engine={engine!r}: expected one of {list(ENGINES)}")
-    check_sweep_experiment(base)
     robot = base.load_robot()
     ks = np.array(stiffness_list, dtype=float)
     if ks.ndim != 2 or ks.shape[1] != robot.n:
@@ -196,87 +194,130 @@ def run_stiffness_batch(base: Experiment, stiffness_list: ArrayLike, *, engine: 
             f"stiffness_list has shape {ks.shape}, expected (m, {robot.n}): one stiffness "
             f"vector per point for the {robot.n}-joint robot '{robot.name}'"
         )
-    if engine == "batch":
-        from ..engine.batch import batch_supported, run_batch
+    results: list[RunResult | None] = [None] * len(ks)
+    groups: dict[int, list[tuple[int, SeaRobot]]] = {}
+    dt = robot.params.dt
+    for b, k in enumerate(ks):
+        try:
+            rb = robot.with_stiffness(k)
+        except SeaPinError as exc:
+            results[b] = failed_result(robot, k, exc)
+            continue
+        groups.setdefault(filter_substeps(rb.params.stiffness, rb.params.damping, dt), []).append((b, rb))
+    for m, members in sorted(groups.items()):
+        robots = [rb for _, rb in members]
+        check_work(f"the motor filter of {len(robots)} point(s) x {samples(base.duration, dt)} samples x {m} "
+                   "substeps (h K/D <= 0.5)", float(len(robots)) * samples(base.duration, dt) * m,
+                   "shorten the run or coarsen the grid")
+        systems = make_systems(robots, base.duration, substeps=base.substeps, mode=base.mode,
+                               lambda0=base.lambda0, keep=keep_trajectories, threads=num_threads)
+        ckpt = None
+        if checkpoint is not None:
+            key = hashlib.sha256(json.dumps([base.to_dict(), ks[[b for b, _ in members]].tolist()]).encode())
+            ckpt = Checkpoint(checkpoint.with_name(f"{checkpoint.name}_m{m}.pkl"), checkpoint_every, key.hexdigest())
+        out = Engine(systems, base.make_law(), threads=num_threads).run(checkpoint=ckpt, progress=progress)
+        for (b, _), res in zip(members, out, strict=True):
+            results[b] = res
+        if ckpt is not None and ckpt.path.exists():
+            ckpt.path.unlink()
+    return results  # type: ignore[return-value]
 
-        if batch_supported(base, robot) is None:
-            return run_batch(base, ks, robot=robot, keep_trajectories=keep_trajectories,
-                             num_threads=num_threads)
-    records = []
-    for k in ks:
-        rec, res = run_point_reference(base, k, robot, keep_trajectories)
-        if res is not None:
-            rec["trajectory"] = {key: res.arrays()[key] for key in
-                                 ("t", "q", "dq", "theta", "dtheta", "tau_m")}
-        records.append(rec)
-    return records
 
-
-def _run_shard(base: Experiment, ks: FloatArray, engine: str, keep: bool,
-               num_threads: int | None) -> list[dict[str, Any]]:
-    """Executor task: one batch of points (module-level so that it pickles)."""
-    return run_stiffness_batch(base, ks, engine=engine, keep_trajectories=keep,
-                               num_threads=num_threads)
+def failed_result(robot: SeaRobot, stiffness: FloatArray, exc: SeaPinError) -> RunResult:
+    """The record of a point that could not even be set up."""
+    return RunResult(status="failed", reason=f"{type(exc).__name__}: {exc}", robot=robot.name, law="paper",
+                     stiffness=np.asarray(stiffness, float), lambda0=float("nan"),
+                     motor_loop_margin=np.array([]), metrics=None, limits=(), phases=(), max_amplitude=None,
+                     sustain_amplitude=None, final_state=np.array([]), error=exc)
 
 
 # ------------------------------------------------------------------------ result
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SweepResult:
-    """alpha, beta and the other per-point numbers over a k1 x k2 grid.
+    """alpha, beta and every other per-point number over a k1 x k2 grid.
 
     Arrays are indexed ``[i, j]`` for the point (k1[i], k2[j]).
 
     Attributes:
-        k1, k2: Grid axes [Nm/rad].
-        alpha: Motion embodiment (eq. 24), NaN where the run failed.
-        beta: Stiffness embodiment (eq. 23).
-        eigenvalue_variation: max |lambda_1 - lambda0| / lambda0 in the window.
-        lambda0: One-mode eigenvalue of each point [1/s^2].
-        status: "ok", "limit", "diverged" or "failed".
-        reasons: Why a point is not "ok" ("" otherwise).
-        extra: Further per-point float arrays (tracking errors, motor energy, ...).
+        k1, k2: Grid axes [Nm/rad] of the two swept joints.
+        joints: Indices of the swept joints.
+        points: One :class:`~sea_pin.engine.results.RunResult` per grid point, row-major.
         experiment: The base experiment (``Experiment.to_dict()``).
-        engine: The engine used.
-        trajectories: With ``keep_trajectories=True``: time series per (i, j).
     """
 
     k1: FloatArray
     k2: FloatArray
-    alpha: FloatArray
-    beta: FloatArray
-    eigenvalue_variation: FloatArray
-    lambda0: FloatArray
-    status: np.ndarray
-    reasons: np.ndarray
-    extra: dict[str, FloatArray] = field(default_factory=dict)
+    points: tuple[RunResult, ...]
+    joints: tuple[int, int] = (0, 1)
     experiment: dict[str, Any] = field(default_factory=dict)
-    engine: str = "batch"
-    trajectories: dict[tuple[int, int], dict[str, FloatArray]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("k1", "k2", "alpha", "beta", "eigenvalue_variation", "lambda0"):
+        for name in ("k1", "k2"):
             arr = np.array(getattr(self, name), dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        shape = (self.k1.size, self.k2.size)
-        for name in ("alpha", "beta", "eigenvalue_variation", "lambda0", "status", "reasons"):
-            if np.shape(getattr(self, name)) != shape:
-                raise ParameterError(f"SweepResult.{name} has shape {np.shape(getattr(self, name))}, "
-                                     f"expected {shape}")
+        object.__setattr__(self, "points", tuple(self.points))
+        if len(self.points) != self.k1.size * self.k2.size:
+            raise ParameterError(f"SweepResult has {len(self.points)} points, expected "
+                                 f"{self.k1.size} x {self.k2.size}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(len(k1), len(k2))."""
+        return (self.k1.size, self.k2.size)
+
+    def array(self, key: str) -> FloatArray:
+        """A per-point number of the summaries as an (n1, n2) array (NaN where undefined)."""
+        vals = [p.summary.get(key) for p in self.points]
+        return np.array([np.nan if v is None else float(v) for v in vals]).reshape(self.shape)
+
+    @property
+    def alpha(self) -> FloatArray:
+        """Motion embodiment (eq. 24), NaN where the point did not reach its window."""
+        return self.array("alpha")
+
+    @property
+    def beta(self) -> FloatArray:
+        """Stiffness embodiment (eq. 23)."""
+        return self.array("beta")
+
+    @property
+    def eigenvalue_variation(self) -> FloatArray:
+        """Max |lambda_1 - lambda0| / lambda0 in the window."""
+        return self.array("eigenvalue_variation")
+
+    @property
+    def lambda0(self) -> FloatArray:
+        """One-mode eigenvalue of each point [1/s^2]."""
+        return self.array("lambda0")
+
+    @property
+    def status(self) -> np.ndarray:
+        """Status of each point (see :data:`sea_pin.engine.results.STATUSES`)."""
+        return np.array([p.status for p in self.points], dtype=object).reshape(self.shape)
+
+    @property
+    def reasons(self) -> np.ndarray:
+        """Why a point is not "ok" ("" otherwise)."""
+        return np.array([p.reason for p in self.points], dtype=object).reshape(self.shape)
 
     @property
     def valid(self) -> np.ndarray:
-        """Mask of points that ran to the end ("ok" or "limit")."""
+        """Mask of points that reached their evaluation window ("ok" or "limit") with a finite alpha."""
         return np.isin(self.status, ("ok", "limit")) & np.isfinite(self.alpha)
+
+    def point(self, i: int, j: int) -> RunResult:
+        """The result of grid point (k1[i], k2[j])."""
+        return self.points[i * self.k2.size + j]
 
     def argmax(self) -> dict[str, Any]:
         """The grid point of largest alpha among "ok"/"limit" points.
 
         Raises:
-            ConfigurationError: If no point ran to the end.
+            ConfigurationError: If no point ran to its window.
         """
         if not self.valid.any():
-            raise ConfigurationError("no grid point ran to the end; see SweepResult.reasons")
+            raise ConfigurationError("no grid point reached its evaluation window; see SweepResult.reasons")
         a = np.where(self.valid, self.alpha, -np.inf)
         i, j = np.unravel_index(int(np.argmax(a)), a.shape)
         return {"k1": float(self.k1[i]), "k2": float(self.k2[j]), "alpha": float(self.alpha[i, j]),
@@ -293,111 +334,110 @@ class SweepResult:
 
     def summary(self) -> dict[str, Any]:
         """What ``summary.json`` holds."""
-        counts = {s: int(np.sum(self.status == s)) for s in ("ok", "limit", "diverged", "failed")}
+        from ..engine.results import STATUSES
+
+        counts = {s: int(np.sum(self.status == s)) for s in STATUSES}
         try:
             best: dict[str, Any] | None = self.argmax()
         except ConfigurationError:
             best = None
-        return {
-            "grid": {"k1": self.k1.tolist(), "k2": self.k2.tolist(),
-                     "shape": [self.k1.size, self.k2.size]},
+        return json_safe({
+            "grid": {"k1": self.k1.tolist(), "k2": self.k2.tolist(), "joints": list(self.joints),
+                     "shape": list(self.shape)},
             "argmax": best,
             "spearman_alpha_beta": self.spearman(),
             "status_counts": counts,
-            "engine": self.engine,
             "experiment": self.experiment,
-        }
+        })
 
-    def save(self, out_dir: str | Path) -> Path:
-        """Write ``sweep.npz``, ``summary.json``, ``alpha.png`` and ``beta.png`` into ``out_dir``."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        arrays = {"k1": self.k1, "k2": self.k2, "alpha": self.alpha, "beta": self.beta,
-                  "eigenvalue_variation": self.eigenvalue_variation, "lambda0": self.lambda0,
-                  "status": self.status.astype(str), "reasons": self.reasons.astype(str),
-                  **{f"extra_{k}": v for k, v in self.extra.items()}}
-        atomic_write(out / "sweep.npz",
-                     lambda f: np.savez_compressed(f, **arrays))  # type: ignore[arg-type]
-        text = json.dumps(self.summary(), indent=2, allow_nan=True)
-        atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
-        self.plot(out)
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of ``sweep.npz``."""
+        out: dict[str, np.ndarray] = {"k1": self.k1, "k2": self.k2, "joints": np.array(self.joints)}
+        for key in FLOAT_KEYS:
+            out[key] = self.array(key)
+        n4 = max((len(p.final_state) for p in self.points), default=0)
+        final = np.full(self.shape + (n4,), np.nan)
+        for idx, p in enumerate(self.points):
+            if len(p.final_state):
+                final[np.unravel_index(idx, self.shape)] = p.final_state
+        out["final_state"] = final
+        out["status"] = self.status.astype(str)
+        out["reasons"] = self.reasons.astype(str)
         return out
 
-    def plot(self, out_dir: str | Path) -> list[Path]:
-        """Heat maps ``alpha.png`` and ``beta.png`` with the argmax of alpha marked."""
-        import matplotlib
+    def plot(self) -> Any:
+        """Maps of alpha and beta side by side, argmax of alpha marked (a matplotlib Figure)."""
+        from ..views.plotting import sweep_maps
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        return sweep_maps(self)
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``sweep.npz``, ``points.jsonl``, ``summary.json``, ``alpha.png`` and ``beta.png``."""
+        from ..views.plotting import heat_map, save_figure
 
         out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        save_npz(out / "sweep.npz", self.arrays())
+        lines = "".join(json.dumps(json_safe({**p.summary, "final_state": p.final_state}), allow_nan=False) + "\n"
+                        for p in self.points)
+        atomic_write(out / "points.jsonl", lambda f: f.write(lines.encode()))
+        text = json.dumps(self.summary(), indent=2, allow_nan=False)
+        atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
         try:
-            best: dict[str, Any] | None = self.argmax()
+            best = self.argmax()
+            mark: tuple[float, float] | None = (best["k1"], best["k2"])
         except ConfigurationError:
-            best = None
-        paths = []
-        for name, label in (("alpha", "motion embodiment alpha (eq. 24)"),
-                            ("beta", "stiffness embodiment beta (eq. 23)")):
-            values = np.where(self.valid, getattr(self, name), np.nan)
-            fig, ax = plt.subplots(figsize=(5.5, 4.5))
-            k1e, k2e = _edges(self.k1), _edges(self.k2)
-            mesh = ax.pcolormesh(k1e, k2e, values.T, shading="flat", cmap="viridis")
-            fig.colorbar(mesh, ax=ax, label=name)
-            if best is not None:
-                ax.plot(best["k1"], best["k2"], marker="*", color="red", markersize=14,
-                        markeredgecolor="white", label=f"argmax alpha = {best['alpha']:.3f}")
-                ax.legend(loc="upper right", fontsize=8)
-            ax.set_xlabel("k1 [Nm/rad]")
-            ax.set_ylabel("k2 [Nm/rad]")
-            ax.set_title(label)
-            path = out / f"{name}.png"
-            fig.savefig(path, dpi=110, bbox_inches="tight")
-            plt.close(fig)
-            paths.append(path)
-        return paths
+            mark = None
+        for key, label in (("alpha", "motion embodiment alpha (eq. 24)"),
+                           ("beta", "stiffness embodiment beta (eq. 23)")):
+            fig = heat_map(self.k1, self.k2, np.where(self.valid, self.array(key), np.nan), label=label, mark=mark)
+            save_figure(fig, out / f"{key}.png")
+        return out
 
     @classmethod
     def load(cls, out_dir: str | Path) -> SweepResult:
-        """Read a sweep saved by :meth:`save`."""
+        """Read a sweep saved by :meth:`save` (the points from ``points.jsonl``)."""
         out = Path(out_dir)
         with np.load(out / "sweep.npz") as z:
-            a = {k: z[k] for k in z.files}
+            k1, k2, joints = z["k1"], z["k2"], tuple(int(x) for x in z["joints"])
         summary = json.loads((out / "summary.json").read_text())
-        return cls(k1=a["k1"], k2=a["k2"], alpha=a["alpha"], beta=a["beta"],
-                   eigenvalue_variation=a["eigenvalue_variation"], lambda0=a["lambda0"],
-                   status=a["status"].astype(object), reasons=a["reasons"].astype(object),
-                   extra={k[6:]: v for k, v in a.items() if k.startswith("extra_")},
-                   experiment=summary.get("experiment", {}), engine=summary.get("engine", ""))
+        points = [RunResult.from_summary(json.loads(line)) for line in (out / "points.jsonl").read_text().splitlines()]
+        return cls(k1=k1, k2=k2, points=tuple(points), joints=joints,  # type: ignore[arg-type]
+                   experiment=summary.get("experiment", {}))
+
+    def __repr__(self) -> str:
+        counts = ", ".join(f"{k} {v}" for k, v in self.summary()["status_counts"].items() if v)
+        return f"SweepResult({self.shape[0]} x {self.shape[1]} points over joints {list(self.joints)}: {counts})"
 
 
-def _edges(x: FloatArray) -> FloatArray:
-    if x.size == 1:
-        return np.array([x[0] - 0.5, x[0] + 0.5])
-    mid = 0.5 * (x[1:] + x[:-1])
-    return np.concatenate(([2 * x[0] - mid[0]], mid, [2 * x[-1] - mid[-1]]))
+def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write arrays as a compressed ``.npz`` whose bytes depend only on the arrays (fixed timestamps)."""
+
+    def write(fh: Any) -> None:
+        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for key, value in arrays.items():
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+                info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                zf.writestr(info, buf.getvalue())
+
+    atomic_write(path, write)
 
 
 # ------------------------------------------------------------------------ points on disk
-def _manifest(base: Experiment, k1: FloatArray, k2: FloatArray) -> dict[str, Any]:
-    return {"experiment": base.to_dict(), "k1": k1.tolist(), "k2": k2.tolist()}
+def _manifest(base: Experiment, k1: FloatArray, k2: FloatArray, joints: tuple[int, ...]) -> dict[str, Any]:
+    return {"experiment": base.to_dict(), "k1": k1.tolist(), "k2": k2.tolist(), "joints": list(joints)}
 
 
 def _point_path(points: Path, i: int, j: int) -> Path:
     return points / f"point_{i:04d}_{j:04d}.json"
 
 
-def _write_point(points: Path, i: int, j: int, record: dict[str, Any]) -> None:
-    rec = {k: v for k, v in record.items() if k != "trajectory"}
-    text = json.dumps({"i": i, "j": j, **rec}, allow_nan=True)
-    atomic_write(_point_path(points, i, j), lambda f: f.write(text.encode()))
-
-
-def _prepare_out_dir(out_dir: Path, manifest: dict[str, Any], resume: bool
-                     ) -> dict[tuple[int, int], dict[str, Any]]:
+def _prepare_out_dir(out_dir: Path, manifest: dict[str, Any], resume: bool) -> dict[tuple[int, int], RunResult]:
     points = out_dir / "points"
-    points.mkdir(parents=True, exist_ok=True)
     mpath = out_dir / "sweep.json"
-    done: dict[tuple[int, int], dict[str, Any]] = {}
+    done: dict[tuple[int, int], RunResult] = {}
     if mpath.exists():
         old = json.loads(mpath.read_text())
         if old != json.loads(json.dumps(manifest)):
@@ -408,42 +448,60 @@ def _prepare_out_dir(out_dir: Path, manifest: dict[str, Any], resume: bool
         if resume:
             for p in sorted(points.glob("point_*.json")):
                 rec = json.loads(p.read_text())
-                done[(int(rec.pop("i")), int(rec.pop("j")))] = rec
+                done[(int(rec.pop("i")), int(rec.pop("j")))] = RunResult.from_summary(rec)
         else:
             for p in points.glob("point_*.json"):
                 p.unlink()
+            for p in (out_dir / "checkpoints").glob("*.pkl"):
+                p.unlink()
+    points.mkdir(parents=True, exist_ok=True)
+    (out_dir / "checkpoints").mkdir(exist_ok=True)
     text = json.dumps(manifest, indent=1)
     atomic_write(mpath, lambda f: f.write(text.encode()))
     return done
 
 
-def _make_progress(progress: ProgressArg, total: int, initial: int) -> Callable[[int], None]:
-    """A callable(n_done) updating a tqdm bar (terminal only) or a user callback."""
-    if callable(progress):
-        return lambda done: progress(done, total)
-    enabled = progress if progress is not None else (
-        sys.stderr.isatty() and not os.environ.get("CI"))
-    if not enabled:
-        return lambda done: None
-    from tqdm import tqdm
+class _Progress:
+    """Progress in simulated system-seconds: a tqdm bar on a terminal, or a user callback."""
 
-    bar = tqdm(total=total, initial=initial, unit="point", desc="sweep", file=sys.stderr)
+    def __init__(self, progress: ProgressArg, total: float, initial: float) -> None:
+        self.total, self.done = total, initial
+        self.callback = progress if callable(progress) else None
+        enabled = progress if isinstance(progress, bool) else (
+            progress is None and sys.stderr.isatty() and not os.environ.get("CI"))
+        self.bar = None
+        if enabled and self.callback is None:
+            from tqdm import tqdm
 
-    def update(done: int) -> None:
-        bar.update(done - bar.n)
-        if done >= total:
-            bar.close()
+            self.bar = tqdm(total=total, initial=initial, unit="s", unit_scale=True, desc="sweep (simulated time)",
+                            file=sys.stderr)
 
-    return update
+    def __call__(self, amount: float) -> None:
+        self.done += amount
+        if self.bar is not None:
+            self.bar.update(amount)
+        if self.callback is not None:
+            self.callback(self.done, self.total)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
-# ------------------------------------------------------------------------ the sweep
+def _run_shard(base: Experiment, ks: FloatArray, keep: bool, num_threads: int | None,
+               checkpoint: Path | None, checkpoint_every: float, report: Any) -> list[RunResult]:
+    """Executor task: one shard of points (module-level so that it pickles)."""
+    progress = None if report is None else report.put
+    return run_points(base, ks, keep_trajectories=keep, num_threads=num_threads, checkpoint=checkpoint,
+                      checkpoint_every=checkpoint_every, progress=progress)
+
+
 def run_sweep(
     base: Experiment,
     k1: ArrayLike,
     k2: ArrayLike,
     *,
-    engine: str = "batch",
+    joints: Sequence[int | str] = (0, 1),
     executor: cf.Executor | None = None,
     out_dir: str | Path | None = None,
     resume: bool = False,
@@ -451,117 +509,125 @@ def run_sweep(
     keep_trajectories: bool = False,
     batch_size: int = 256,
     num_threads: int | None = None,
+    checkpoint_every: float = 30.0,
 ) -> SweepResult:
-    """Run ``base`` at every stiffness (k1[i], k2[j]) of a grid (paper Fig. 4-5).
+    """Run ``base`` at every stiffness (k1[i], k2[j]) of two joints (paper Fig. 4-5).
 
     Args:
-        base: The experiment (a 2-joint robot); its excite phase must be amplitude-triggered.
-        k1: Stiffness values of joint 1 [Nm/rad].
-        k2: Stiffness values of joint 2 [Nm/rad].
-        engine: "batch" (:mod:`sea_pin.engine.batch`; falls back to "reference" for per-mode xi or
-            joints with D = 0) or "reference" (:func:`run_experiment` point by point).
-        executor: Where batches run (any :class:`concurrent.futures.Executor`); ``None`` runs
+        base: The experiment; its excite phase must be amplitude-triggered.
+        k1: Stiffness values of the first swept joint [Nm/rad].
+        k2: Stiffness values of the second swept joint [Nm/rad].
+        joints: The two swept joints (indices or names); the others keep their file values.
+        executor: Where shards run (any :class:`concurrent.futures.Executor`); ``None`` runs
             them in this process.
-        out_dir: Write every finished point to ``out_dir/points/`` (atomically).
-        resume: Load finished points from ``out_dir`` and run only the rest.
+        out_dir: Write every finished point to ``out_dir/points/`` and checkpoints to
+            ``out_dir/checkpoints/``.
+        resume: Keep the finished points and checkpoints of ``out_dir`` and run only the rest.
         progress: ``None`` = a tqdm bar on a terminal (not under CI); ``True``/``False``
-            force it on/off; a callable ``progress(done, total)`` is called instead.
-        keep_trajectories: Keep every point's time series in memory (``trajectories``).
-        batch_size: Points per batch (the unit of work sent to the executor).
-        num_threads: Pinocchio threads of the batched engine.
+            force it on/off; a callable ``progress(done, total)`` (simulated system-seconds)
+            is called instead.
+        keep_trajectories: Keep every point's time series in memory.
+        batch_size: Points per shard (the unit of work sent to the executor).
+        num_threads: Pinocchio threads.
+        checkpoint_every: Least time between two checkpoints of a shard [s] (with ``out_dir``).
 
     Returns:
         The :class:`SweepResult` (not saved; call :meth:`SweepResult.save`).
 
     Raises:
-        ConfigurationError: Timed excitation, a robot without 2 joints, or an ``out_dir``
+        ConfigurationError: Timed excitation, a grid beyond the work limit, or an ``out_dir``
             holding another sweep.
-        ParameterError: Bad grid or engine.
+        ParameterError: Bad grid, joints or batch size.
     """
-    if engine not in ENGINES:
-        raise ParameterError(f"engine={engine!r}: expected one of {list(ENGINES)}")
     if int(batch_size) != batch_size or batch_size < 1:
         raise ParameterError(f"batch_size={batch_size!r} must be a positive integer")
     if resume and out_dir is None:
         raise ConfigurationError("resume=True needs out_dir (where the finished points are)")
     check_sweep_experiment(base)
     k1a, k2a = _grid_axis(k1, "k1"), _grid_axis(k2, "k2")
-    n = base.load_robot().n
-    if n != 2:
-        raise ConfigurationError(
-            f"a k1 x k2 sweep needs a 2-joint robot, '{base.robot}' has {n} joints; use "
-            "run_stiffness_batch(base, stiffness_list) for general stiffness vectors"
-        )
-    if base.substeps is None:
-        base = base.replace(substeps=grid_substeps(base, [(a, b) for a in k1a for b in k2a]))
+    robot = base.load_robot()
+    js = resolve_joints(robot, joints)
+    npts = k1a.size * k2a.size
+    steps = samples(base.duration, robot.params.dt)
+    check_work(f"a {k1a.size} x {k2a.size} sweep of {base.duration:g} s runs ({npts} points x {steps} samples)",
+               float(npts) * steps, "coarsen the grid or shorten the runs")
     grid = [(i, j) for i in range(k1a.size) for j in range(k2a.size)]
-    points_dir = None
-    records: dict[tuple[int, int], dict[str, Any]] = {}
+    all_k = stiffness_vectors(robot, js, np.array([[k1a[i], k2a[j]] for i, j in grid]))
+    if base.substeps is None:
+        base = base.replace(substeps=grid_substeps(base, all_k))
+    check_work(f"a {k1a.size} x {k2a.size} sweep at {base.substeps} plant substeps",
+               float(npts) * steps * float(base.substeps), "coarsen the grid, shorten the runs or lower the stiffness")
+    points_dir = ckpt_dir = None
+    done: dict[tuple[int, int], RunResult] = {}
     if out_dir is not None:
-        points_dir = Path(out_dir) / "points"
-        records = _prepare_out_dir(Path(out_dir), _manifest(base, k1a, k2a), resume)
-    todo = [ij for ij in grid if ij not in records]
-    update = _make_progress(progress, len(grid), len(records))
-    shards = [todo[s : s + batch_size] for s in range(0, len(todo), batch_size)]
+        out = Path(out_dir)
+        done = _prepare_out_dir(out, _manifest(base, k1a, k2a, js), resume)
+        points_dir, ckpt_dir = out / "points", out / "checkpoints"
+    shards = [list(range(s, min(s + batch_size, npts))) for s in range(0, npts, batch_size)]
+    todo = [sh for sh in shards if not all(grid[p] in done for p in sh)]
+    results: dict[int, RunResult] = {p: done[grid[p]] for sh in shards if sh not in todo for p in sh}
+    bar = _Progress(progress, npts * steps * robot.params.dt, len(results) * steps * robot.params.dt)
 
-    def finish(shard: list[tuple[int, int]], recs: list[dict[str, Any]]) -> None:
-        for (i, j), rec in zip(shard, recs, strict=True):
+    def checkpoint(sh: list[int]) -> Path | None:
+        return None if ckpt_dir is None else ckpt_dir / f"shard_{sh[0]:07d}_{len(sh)}"
+
+    def finish(sh: list[int], recs: list[RunResult]) -> None:
+        for p, rec in zip(sh, recs, strict=True):
             if points_dir is not None:
-                _write_point(points_dir, i, j, rec)
-            records[(i, j)] = rec
-        update(len(records))
+                i, j = grid[p]
+                text = json.dumps(json_safe({"i": i, "j": j, **rec.summary, "final_state": rec.final_state}),
+                                  allow_nan=False)
+                atomic_write(_point_path(points_dir, i, j), lambda f, text=text: f.write(text.encode()))
+            results[p] = rec if keep_trajectories else rec.without_trajectory()
 
-    def stiffness(shard: list[tuple[int, int]]) -> FloatArray:
-        return np.array([[k1a[i], k2a[j]] for i, j in shard])
+    try:
+        if executor is None:
+            for sh in todo:
+                finish(sh, run_points(base, all_k[sh], keep_trajectories=keep_trajectories,
+                                      num_threads=num_threads, checkpoint=checkpoint(sh),
+                                      checkpoint_every=checkpoint_every, progress=bar))
+        else:
+            manager = multiprocessing.Manager() if isinstance(executor, cf.ProcessPoolExecutor) else None
+            report = manager.Queue() if manager is not None else None
+            futures = {executor.submit(_run_shard, base, all_k[sh], keep_trajectories, num_threads,
+                                       checkpoint(sh), checkpoint_every, report): n for n, sh in enumerate(todo)}
+            pending = set(futures)
+            try:
+                while pending:
+                    finished, pending = cf.wait(pending, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+                    _drain(report, bar)
+                    for fut in finished:
+                        sh = todo[futures[fut]]
+                        finish(sh, fut.result())
+                        if report is None:
+                            bar(len(sh) * steps * robot.params.dt)
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+            finally:
+                if manager is not None:
+                    manager.shutdown()
+    finally:
+        bar.close()
+    return SweepResult(k1=k1a, k2=k2a, points=tuple(results[p] for p in range(npts)), joints=js,  # type: ignore[arg-type]
+                       experiment=base.to_dict())
 
-    if executor is None:
-        for shard in shards:
-            finish(shard, _run_shard(base, stiffness(shard), engine, keep_trajectories, num_threads))
-    else:
-        futures = {executor.submit(_run_shard, base, stiffness(s), engine, keep_trajectories,
-                                   num_threads): k for k, s in enumerate(shards)}
+
+def _drain(report: Any, bar: _Progress) -> None:
+    if report is None:
+        return
+    while True:
         try:
-            for fut in cf.as_completed(futures):
-                finish(shards[futures[fut]], fut.result())
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
-    return _assemble(base, k1a, k2a, records, engine)
-
-
-def _assemble(base: Experiment, k1: FloatArray, k2: FloatArray,
-              records: dict[tuple[int, int], dict[str, Any]], engine: str) -> SweepResult:
-    shape = (k1.size, k2.size)
-    floats = {k: np.full(shape, np.nan) for k in FLOAT_KEYS}
-    status = np.empty(shape, dtype=object)
-    reasons = np.empty(shape, dtype=object)
-    trajectories = {}
-    for (i, j), rec in records.items():
-        for k in FLOAT_KEYS:
-            floats[k][i, j] = rec[k]
-        status[i, j] = rec["status"]
-        reasons[i, j] = rec["reason"]
-        if "trajectory" in rec:
-            trajectories[(i, j)] = rec["trajectory"]
-    final = np.full(shape + (8,), np.nan)
-    for (i, j), rec in records.items():
-        if rec["final_state"]:
-            final[i, j] = rec["final_state"]
-    extra = {k: floats[k] for k in FLOAT_KEYS
-             if k not in ("alpha", "beta", "eigenvalue_variation", "lambda0")}
-    extra["final_state"] = final
-    return SweepResult(k1=k1, k2=k2, alpha=floats["alpha"], beta=floats["beta"],
-                       eigenvalue_variation=floats["eigenvalue_variation"],
-                       lambda0=floats["lambda0"], status=status, reasons=reasons, extra=extra,
-                       experiment=base.to_dict(), engine=engine, trajectories=trajectories)
+            bar(report.get_nowait())
+        except queue.Empty:
+            return
 
 
 def balanced_batch_size(points: int, workers: int, largest: int = 512) -> int:
     """Batch size that splits ``points`` into a multiple of ``workers`` equal batches.
 
-    Every worker then gets the same share, and no batch exceeds ``largest`` points (a
-    finished batch is what an interrupted sweep keeps).
+    Every worker then gets the same share, and no batch exceeds ``largest`` points.
     """
     rounds = -(-points // (workers * largest))
     return max(1, -(-points // (workers * rounds)))
@@ -571,8 +637,8 @@ __all__ = [
     "SweepResult",
     "balanced_batch_size",
     "check_sweep_experiment",
+    "grid_substeps",
     "parse_grid",
-    "run_stiffness_batch",
+    "run_points",
     "run_sweep",
 ]
-

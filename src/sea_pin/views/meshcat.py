@@ -54,7 +54,8 @@ from ..errors import (
     RobotFileError,
     RobotModelError,
 )
-from ..studies.experiment import Experiment, ExperimentResult, run_experiment
+from ..engine.results import RunResult
+from ..studies.experiment import Experiment, run_experiment
 
 __all__ = [
     "DEFLECTION_COLOR",
@@ -503,7 +504,7 @@ class SeaViewer:
 
     # ---------------------------------------------------------------- runs
     @staticmethod
-    def _samples(result: ExperimentResult, fps: float,
+    def _samples(result: RunResult, fps: float,
                  speed: float) -> tuple[FloatArray, dict[str, FloatArray]]:
         if not np.isfinite(fps) or fps <= 0:
             raise ParameterError(f"fps={fps!r} must be a positive number of frames per second")
@@ -524,14 +525,14 @@ class SeaViewer:
 
         return times, {k: interp(np.asarray(v, float)) for k, v in series.items()}
 
-    def _prepare(self, result: ExperimentResult) -> None:
+    def _prepare(self, result: RunResult) -> None:
         qs = [result.q, result.theta]
         if result.desired is not None:
             qs.append(result.desired.q_d)
             self.draw_desired_path(result.desired.q_d)
         self.frame_camera(*qs)
 
-    def play(self, result: ExperimentResult, speed: float = 1.0, fps: float = 30.0) -> None:
+    def play(self, result: RunResult, speed: float = 1.0, fps: float = 30.0) -> None:
         """Play a run in the live viewer in real time (scaled by ``speed``)."""
         times, s = self._samples(result, fps, speed)
         self._prepare(result)
@@ -542,7 +543,7 @@ class SeaViewer:
             if lag > 0:
                 time.sleep(lag)
 
-    def record(self, result: ExperimentResult, fps: float = 30.0,
+    def record(self, result: RunResult, fps: float = 30.0,
                speed: float = 1.0) -> meshcat.animation.Animation:
         """Record a run as a meshcat animation (one key frame per 1/fps of page time).
 
@@ -578,7 +579,7 @@ class SeaViewer:
                                                    geom.meshScale)
             frame[viz.getViewerNodeName(geom, pin.GeometryType.VISUAL)].set_transform(T)
 
-    def export_html(self, result: ExperimentResult, path: str | Path, fps: float = 30.0,
+    def export_html(self, result: RunResult, path: str | Path, fps: float = 30.0,
                     speed: float = 1.0) -> Path:
         """Write one standalone page that plays the run in any browser, no server needed.
 
@@ -639,7 +640,7 @@ def _translation(p: Sequence[float]) -> FloatArray:
 
 
 # ---------------------------------------------------------------------- entry points
-def export_result_html(result: ExperimentResult, robot: SeaRobot, path: str | Path,
+def export_result_html(result: RunResult, robot: SeaRobot, path: str | Path,
                        fps: float = 30.0, **viewer_options: Any) -> Path:
     """Export a run to one standalone HTML page (starts and stops a loopback server).
 
@@ -657,9 +658,9 @@ def export_result_html(result: ExperimentResult, robot: SeaRobot, path: str | Pa
         return viewer.export_html(result, path, fps=fps)
 
 
-def _load(target: ExperimentResult | str | Path,
-          robot: SeaRobot | str | None) -> tuple[ExperimentResult, SeaRobot]:
-    if isinstance(target, ExperimentResult):
+def _load(target: RunResult | str | Path,
+          robot: SeaRobot | str | None) -> tuple[RunResult, SeaRobot]:
+    if isinstance(target, RunResult):
         result = target
         experiment = result.summary.get("parameters", {}).get("experiment")
     else:
@@ -668,8 +669,8 @@ def _load(target: ExperimentResult | str | Path,
             if not (path / "trajectory.npz").is_file() or not (path / "summary.json").is_file():
                 raise RobotFileError(
                     f"'{path}' is not a result folder: it needs trajectory.npz and summary.json "
-                    "(written by 'sea-pin simulate' / ExperimentResult.save)")
-            result = ExperimentResult.load(path)
+                    "(written by 'sea-pin simulate' / RunResult.save)")
+            result = RunResult.load(path)
             experiment = result.summary.get("parameters", {}).get("experiment")
         elif path.suffix == ".toml":
             exp = Experiment.from_toml(path)
@@ -691,7 +692,7 @@ def _load(target: ExperimentResult | str | Path,
     return result, Experiment.from_mapping(experiment).load_robot()
 
 
-def view_result(target: ExperimentResult | str | Path, html_path: str | Path,
+def view_result(target: RunResult | str | Path, html_path: str | Path,
                 robot: SeaRobot | str | None = None, fps: float = 30.0) -> Path:
     """Export a run, a result folder or an experiment file (run first) to a standalone page.
 

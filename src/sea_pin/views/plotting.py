@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from ..errors import ConfigurationError, DimensionError
 
 if TYPE_CHECKING:
-    from ..studies.experiment import ExperimentResult
+    from ..engine.results import RunResult
 
 #: Resolution of saved figures [dots per inch]: modest, the PNGs go into reports.
 DPI = 110
@@ -37,7 +37,7 @@ def _figure(rows: int, cols: int, size: tuple[float, float], **kwargs: Any) -> t
     return fig, axes
 
 
-def _shade_phases(ax: Any, result: ExperimentResult) -> None:
+def _shade_phases(ax: Any, result: RunResult) -> None:
     """Shade the sustain phase and the evaluation window on a time axis."""
     spans = result.summary.get("phases") or []
     for name, start, end in spans:
@@ -49,7 +49,7 @@ def _shade_phases(ax: Any, result: ExperimentResult) -> None:
             ax.axvline(x, color="0.6", lw=0.6, ls=":")
 
 
-def _need_desired(result: ExperimentResult, what: str) -> Any:
+def _need_desired(result: RunResult, what: str) -> Any:
     if result.desired is None:
         raise ConfigurationError(
             f"{what} needs a controlled run with a desired trajectory; this result is passive "
@@ -74,7 +74,7 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
     return path
 
 
-def _finish_time_axes(axes: Any, result: ExperimentResult) -> None:
+def _finish_time_axes(axes: Any, result: RunResult) -> None:
     """Shade the phases, add a legend and a grid on every time-series axis."""
     for ax in axes:
         _shade_phases(ax, result)
@@ -82,7 +82,7 @@ def _finish_time_axes(axes: Any, result: ExperimentResult) -> None:
         ax.grid(alpha=0.3)
 
 
-def simulation_panels(result: ExperimentResult, *, title: str | None = None) -> Figure:
+def simulation_panels(result: RunResult, *, title: str | None = None) -> Figure:
     """Fig. 6 analogue: link vs motor positions and velocities, xi(t) and lambda_1(q(t)).
 
     Args:
@@ -123,7 +123,7 @@ def simulation_panels(result: ExperimentResult, *, title: str | None = None) -> 
     return fig
 
 
-def hardware_panels(result: ExperimentResult, *, title: str | None = None) -> Figure:
+def hardware_panels(result: RunResult, *, title: str | None = None) -> Figure:
     """Fig. 7 analogue: desired vs simulated link and motor trajectories and tracking errors.
 
     Args:

@@ -1,0 +1,41 @@
+r"""The classical fourth-order Runge-Kutta step, written once.
+
+.. math::
+
+    y_1 = x,\quad y_2 = x + \tfrac h2 k_1,\quad y_3 = x + \tfrac h2 k_2,\quad y_4 = x + h k_3,
+    \qquad k_j = f(t + c_j h, y_j),\quad x' = x + \tfrac h6 (k_1 + 2k_2 + 2k_3 + k_4)
+
+with stage times c = (0, 1/2, 1/2, 1). The step uses only sums and scalar products, so the
+same function integrates a state (any array, with a leading batch axis or not) *and* builds
+the step of a linear or affine system as a matrix: given the coefficient matrix of x and a
+rate that returns coefficient matrices, it returns the matrix of x' (the plant's
+:class:`~sea_pin.dynamics.plant.AffineRK4`, the generator's sample maps and the motor filter's
+recurrence are built this way).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+#: Stage times c_j of the classical Runge-Kutta step, as fractions of the step.
+STAGE_TIMES = (0.0, 0.5, 0.5, 1.0)
+
+
+def rk4_step(x: Any, h: float, rate: Callable[[int, Any], Any]) -> Any:
+    """One classical RK4 step of length h.
+
+    Args:
+        x: State at the step's start (array, or a coefficient matrix of it).
+        h: Step [s].
+        rate: ``rate(j, y_j)`` -> the derivative k_j at stage j = 0..3, evaluated at the
+            stage time t + STAGE_TIMES[j] h (the caller knows t).
+
+    Returns:
+        The state after the step.
+    """
+    k1 = rate(0, x)
+    k2 = rate(1, x + 0.5 * h * k1)
+    k3 = rate(2, x + 0.5 * h * k2)
+    k4 = rate(3, x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

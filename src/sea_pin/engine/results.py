@@ -1,0 +1,311 @@
+"""The result of one closed-loop run: a typed record, with its time series when kept.
+
+:class:`RunResult` is the same type for a single run (``trajectory`` set) and for a point of
+a sweep (``trajectory=None``); :class:`~sea_pin.studies.sweep.SweepResult` is built from them.
+``summary()`` is what ``summary.json`` holds (JSON-safe: ``None`` where a number is undefined,
+never NaN).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write
+from .._validation import FloatArray
+from ..errors import SeaPinError
+from ..laws.tracking import DesiredTrajectory
+from .metrics import LimitCheck, Metrics
+
+#: Run statuses: ran to the end within limits / beyond a limit / never reached its evaluation
+#: window / the plant or the generator diverged / the law or the set-up failed.
+STATUSES = ("ok", "limit", "incomplete", "diverged", "failed")
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Time series of a run at the controller samples.
+
+    Attributes:
+        t: Sample times [s], (T,).
+        q, dq, theta, dtheta: Plant state [rad, rad/s], (T, n) each.
+        tau_m: Motor torque at each sample (held feedback plus feed-forward at t_k) [Nm], (T, n).
+        lambda1: lambda_1(K_eff, M(q(t))) [1/s^2], (T,).
+        desired: The law's desired trajectory, if it has one.
+    """
+
+    t: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    theta: FloatArray
+    dtheta: FloatArray
+    tau_m: FloatArray
+    lambda1: FloatArray
+    desired: DesiredTrajectory | None = None
+
+    def arrays(self) -> dict[str, FloatArray]:
+        """The arrays written to ``trajectory.npz``."""
+        out = {"t": self.t, "q": self.q, "dq": self.dq, "theta": self.theta, "dtheta": self.dtheta,
+               "tau_m": self.tau_m, "lambda1": self.lambda1}
+        d = self.desired
+        if d is not None:
+            out.update(q_d=d.q_d, dq_d=d.dq_d, ddq_d=d.ddq_d, theta_d=d.theta_d, dtheta_d=d.dtheta_d,
+                       ddtheta_d=d.ddtheta_d, tau_d=d.tau_d, xi=d.xi, amplitude=d.amplitude,
+                       phase_index=d.phase_index.astype(float))
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """One run of one system.
+
+    Attributes:
+        status: One of :data:`STATUSES`.
+        reason: Why the status is not "ok" ("" otherwise).
+        robot: Robot name.
+        law: Name of the law.
+        stiffness: Plant spring stiffness [Nm/rad], (n,).
+        lambda0: One-mode eigenvalue [1/s^2] (NaN if shaping failed).
+        motor_loop_margin: sqrt(K_P/B) / sqrt(lambda_max) per joint (SPEC §5).
+        metrics: The SPEC §7 numbers over the evaluation window, or ``None``.
+        limits: The SPEC §6 limit checks (empty when the run failed before it started).
+        phases: (name, start, end) of the law's phases [s].
+        max_amplitude: Largest desired amplitude of the run [rad], or ``None``.
+        sustain_amplitude: Largest desired amplitude in the evaluation window [rad], or ``None``.
+        final_state: Plant state at the last sample, (4n,) (empty if it never ran).
+        energy_initial, energy_final: Total energy (SPEC §1) at the first and last sample [J].
+        info: Law- and run-specific numbers for the summary (JSON-safe).
+        parameters: Everything the run used (robot, SEA parameters, law, integrator), when known.
+        trajectory: The time series, for runs that keep them.
+        error: The exception behind a "diverged" or "failed" status.
+    """
+
+    status: str
+    reason: str
+    robot: str
+    law: str
+    stiffness: FloatArray
+    lambda0: float
+    motor_loop_margin: FloatArray
+    metrics: Metrics | None
+    limits: tuple[LimitCheck, ...]
+    phases: tuple[tuple[str, float, float], ...]
+    max_amplitude: float | None
+    sustain_amplitude: float | None
+    final_state: FloatArray
+    energy_initial: float | None = None
+    energy_final: float | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+    parameters: dict[str, Any] = field(default_factory=dict)
+    trajectory: Trajectory | None = None
+    error: SeaPinError | None = field(default=None, repr=False)
+
+    # ------------------------------------------------------------------ conveniences
+    @property
+    def ok(self) -> bool:
+        """Whether the run ran to its evaluation window ("ok" or "limit")."""
+        return self.status in ("ok", "limit")
+
+    @property
+    def alpha(self) -> float | None:
+        """Motion embodiment (eq. 24)."""
+        return None if self.metrics is None else self.metrics.alpha
+
+    @property
+    def beta(self) -> float | None:
+        """Stiffness embodiment (eq. 23)."""
+        return None if self.metrics is None else self.metrics.beta
+
+    def _series(self) -> Trajectory:
+        if self.trajectory is None:
+            raise AttributeError("this result keeps no time series (a sweep point); rerun it as a single run")
+        return self.trajectory
+
+    @property
+    def t(self) -> FloatArray:
+        """Sample times [s]."""
+        return self._series().t
+
+    @property
+    def q(self) -> FloatArray:
+        """Link positions [rad], (T, n)."""
+        return self._series().q
+
+    @property
+    def dq(self) -> FloatArray:
+        """Link velocities [rad/s], (T, n)."""
+        return self._series().dq
+
+    @property
+    def theta(self) -> FloatArray:
+        """Motor positions [rad], (T, n)."""
+        return self._series().theta
+
+    @property
+    def dtheta(self) -> FloatArray:
+        """Motor velocities [rad/s], (T, n)."""
+        return self._series().dtheta
+
+    @property
+    def tau_m(self) -> FloatArray:
+        """Motor torques [Nm], (T, n)."""
+        return self._series().tau_m
+
+    @property
+    def lambda1(self) -> FloatArray:
+        """lambda_1(K_eff, M(q(t))) [1/s^2], (T,)."""
+        return self._series().lambda1
+
+    @property
+    def desired(self) -> DesiredTrajectory | None:
+        """The law's desired trajectory (``None`` for laws without one)."""
+        return self._series().desired
+
+    def without_trajectory(self) -> RunResult:
+        """The same record without its time series (what a sweep keeps)."""
+        return replace(self, trajectory=None)
+
+    # ------------------------------------------------------------------ summary
+    @property
+    def summary(self) -> dict[str, Any]:
+        """What ``summary.json`` holds (JSON-safe; ``None`` for undefined numbers)."""
+        m = self.metrics
+        metrics: dict[str, Any] = (m.to_dict() if m is not None else
+                                   {k: None for k in ("alpha", "beta", "eigenvalue_variation",
+                                                      "max_link_tracking_error", "max_motor_tracking_error",
+                                                      "motor_energy", "motor_energy_abs", "window")})
+        limits = {c.name: c.to_dict() for c in self.limits}
+        limits["exceeded"] = [c.name for c in self.limits if c.exceeded]
+        lam = self.lambda0
+        margin = [float(x) for x in self.motor_loop_margin]
+        return json_safe({
+            "robot": self.robot,
+            "law": self.law,
+            "status": self.status,
+            "reason": self.reason,
+            "lambda0": lam,
+            "f0_hz": np.sqrt(lam) / (2 * np.pi) if np.isfinite(lam) else None,
+            "period": 2 * np.pi / np.sqrt(lam) if np.isfinite(lam) else None,
+            **metrics,
+            "motor_loop_margin": min(margin) if margin else None,
+            "motor_loop_margin_per_joint": margin,
+            "limits": limits,
+            "phases": [list(p) for p in self.phases],
+            "max_amplitude": self.max_amplitude,
+            "sustain_amplitude": self.sustain_amplitude,
+            "energy_initial": self.energy_initial,
+            "energy_final": self.energy_final,
+            "stiffness": [float(x) for x in self.stiffness],
+            **self.info,
+            **({"parameters": self.parameters} if self.parameters else {}),
+        })
+
+    def __repr__(self) -> str:
+        def num(x: float | None) -> str:
+            return "None" if x is None else f"{x:.4g}"
+
+        series = "" if self.trajectory is None else f", {len(self.trajectory.t)} samples"
+        return (f"RunResult(robot={self.robot!r}, law={self.law!r}, status={self.status!r}, "
+                f"alpha={num(self.alpha)}, beta={num(self.beta)}{series})")
+
+    # ------------------------------------------------------------------ files
+    def save(self, out_dir: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        """Write ``trajectory.npz`` (if kept) and ``summary.json`` into ``out_dir`` (atomically each).
+
+        Args:
+            out_dir: Folder (created).
+            extra: More entries for ``summary.json`` (e.g. the parameters of the run).
+        """
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        if self.trajectory is not None:
+            arrays = self.trajectory.arrays()
+            atomic_write(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
+        text = json.dumps(json_safe({**self.summary, **(extra or {})}), indent=2, allow_nan=False)
+        atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
+        return out
+
+    @classmethod
+    def load(cls, out_dir: str | Path) -> RunResult:
+        """Read a result folder written by :meth:`save` (the summary's numbers and the time series).
+
+        The desired trajectory comes back with the signals ``trajectory.npz`` holds; the rest
+        of its fields are NaN.
+        """
+        out = Path(out_dir)
+        s = json.loads((out / "summary.json").read_text())
+        trajectory = None
+        if (out / "trajectory.npz").is_file():
+            with np.load(out / "trajectory.npz") as z:
+                a = {k: z[k] for k in z.files}
+            desired = None
+            if "q_d" in a:
+                nan = np.full_like(a["q"], np.nan)
+                T = len(a["t"])
+                desired = DesiredTrajectory(
+                    t=a["t"], q_d=a["q_d"], dq_d=a["dq_d"], ddq_d=a.get("ddq_d", nan), dddq_d=nan,
+                    tau_d=a.get("tau_d", nan), dtau_d=nan, theta_d=a["theta_d"], dtheta_d=a["dtheta_d"],
+                    ddtheta_d=a.get("ddtheta_d", nan), xi=a.get("xi", nan), dxi=nan,
+                    amplitude=a.get("amplitude", np.full(T, np.nan)),
+                    phase_index=a.get("phase_index", np.zeros(T)).astype(np.int64),
+                    phase_spans=[(str(p[0]), float(p[1]), float(p[2])) for p in s.get("phases", [])],
+                    lambda0=float(s["lambda0"]) if s.get("lambda0") is not None else float("nan"))
+            trajectory = Trajectory(t=a["t"], q=a["q"], dq=a["dq"], theta=a["theta"], dtheta=a["dtheta"],
+                                    tau_m=a["tau_m"], lambda1=a["lambda1"], desired=desired)
+        return cls.from_summary(s, trajectory)
+
+    @classmethod
+    def from_summary(cls, s: dict[str, Any], trajectory: Trajectory | None = None) -> RunResult:
+        """Rebuild a result from its :attr:`summary` (plus ``final_state`` if recorded).
+
+        The numbers round-trip exactly through JSON; the error object of a failed run does not
+        (its text is the ``reason``).
+        """
+        metrics = None
+        if s.get("window") is not None:
+            metrics = Metrics(alpha=s["alpha"], beta=s["beta"], eigenvalue_variation=s["eigenvalue_variation"],
+                              max_link_tracking_error=s["max_link_tracking_error"],
+                              max_motor_tracking_error=s["max_motor_tracking_error"],
+                              motor_energy=s["motor_energy"], motor_energy_abs=s["motor_energy_abs"],
+                              window=(float(s["window"][0]), float(s["window"][1])))
+        limits = tuple(LimitCheck(name, tuple(v["min"]) if "min" in v else None, tuple(v["max"]),
+                                  tuple(tuple(x) if isinstance(x, list) else x for x in v["limit"]),
+                                  v["first_time"], tuple(v["joints"]))
+                       for name, v in s.get("limits", {}).items() if name != "exceeded")
+        info = {k: v for k, v in s.items() if k not in SUMMARY_FIELDS}
+        return cls(status=s["status"], reason=s.get("reason", ""), robot=s["robot"], law=s.get("law", ""),
+                   stiffness=np.array(s.get("stiffness", []), float),
+                   lambda0=float("nan") if s.get("lambda0") is None else float(s["lambda0"]),
+                   motor_loop_margin=np.array(s.get("motor_loop_margin_per_joint", []), float), metrics=metrics,
+                   limits=limits, phases=tuple((str(p[0]), float(p[1]), float(p[2])) for p in s.get("phases", [])),
+                   max_amplitude=s.get("max_amplitude"), sustain_amplitude=s.get("sustain_amplitude"),
+                   final_state=np.array(s.get("final_state", []), float), energy_initial=s.get("energy_initial"),
+                   energy_final=s.get("energy_final"), info=info, parameters=s.get("parameters", {}),
+                   trajectory=trajectory)
+
+
+#: Summary keys that are fields of :class:`RunResult` (the rest come back as ``info``).
+SUMMARY_FIELDS = frozenset({
+    "robot", "law", "status", "reason", "lambda0", "f0_hz", "period", "alpha", "beta", "eigenvalue_variation",
+    "max_link_tracking_error", "max_motor_tracking_error", "motor_energy", "motor_energy_abs", "window",
+    "motor_loop_margin", "motor_loop_margin_per_joint", "limits", "phases", "max_amplitude", "sustain_amplitude",
+    "energy_initial", "energy_final", "stiffness", "parameters", "final_state"})
+
+
+def json_safe(obj: Any) -> Any:
+    """Plain Python for JSON: arrays to lists, numpy scalars to floats, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj

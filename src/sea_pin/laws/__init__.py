@@ -1,0 +1,1 @@
+"""Closed-loop laws: the interface (:mod:`.base`), the paper's method (:mod:`.paper`), and more."""

@@ -1,0 +1,242 @@
+"""The controller interface: what a closed-loop law gives the engine and what it gets.
+
+The engine (:func:`sea_pin.engine.simulate`) integrates the plant of a batch of B systems
+(eq. 13-15) and, at every controller sample t_k = k dt, hands the law the sampled state; the
+law returns the motor torque to hold until the next sample, optionally plus a feed-forward
+that varies within the sample (its values at the integrator's stage times). A law also
+carries its own state and events (phase switches, triggers, failures) and may tell the
+engine what to measure against (a reference motion, the evaluation window, lambda0).
+
+Arrays have a leading batch axis (B, one row per system) and joints last (n).
+
+A new law subclasses :class:`Controller` and implements :meth:`Controller.control`; everything
+else has a default (start at rest at q*, theta*; evaluate the whole run; no reference)::
+
+    class HoldRest(Controller):
+        def control(self, k, t, state):
+            return self.systems.kp * (self.systems.theta_star - state.theta) - self.systems.kd * state.dtheta
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._validation import FloatArray
+from ..dynamics.model import SeaRobot
+from ..dynamics.shaping import Shaping, shape_robot
+from ..errors import SeaPinError
+
+
+class PlantState(NamedTuple):
+    """The plant state sampled at t_k; each field (B, n) [rad, rad/s]."""
+
+    q: FloatArray
+    dq: FloatArray
+    theta: FloatArray
+    dtheta: FloatArray
+
+
+class Command(NamedTuple):
+    """A law's output for one sample.
+
+    Attributes:
+        held: Torque held over the sample period [Nm], (B, n).
+        stages: Feed-forward added at the plant's RK4 stage times t_k + j dt / (2 m),
+            j = 0 .. 2m (m = substeps), shape (B, 2m + 1, n); ``None`` = nothing added.
+    """
+
+    held: FloatArray
+    stages: FloatArray | None = None
+
+
+class Reference(NamedTuple):
+    """What the measured motion is compared with, at the samples of a chunk; (C, B, n) each.
+
+    Attributes:
+        q: Desired link positions q_d [rad] (tracking error, and K_d = lambda0 M(q_d) of beta).
+        theta: Desired motor positions theta_d [rad] (tracking error), or ``None``.
+        amplitude: Desired oscillation amplitude [rad], (C, B), or ``None``.
+    """
+
+    q: FloatArray
+    theta: FloatArray | None = None
+    amplitude: FloatArray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Systems:
+    """The batch a law controls: the plant's robots and the models the law may use.
+
+    Attributes:
+        robots: The plant of each system (its true SEA parameters and rigid-body model).
+        models: The robot each system's law believes in (nominal); default ``robots``.
+        shapings: Eigenmode shaping of each ``models`` robot at q* (lambda0, K_eff, modes), or
+            ``None`` where it failed (then ``setup_errors`` says why).
+        dt: Controller sample period [s].
+        substeps: Plant RK4 steps per sample.
+        steps: Samples after the first (the run has steps + 1 samples).
+        backend: Pinocchio calls for the law's (nominal) models
+            (:class:`sea_pin.engine.backend.Backend`).
+        setup_errors: Systems that cannot run, with the reason.
+        keep: Whether the run keeps its time series (laws then record theirs too).
+    """
+
+    robots: tuple[SeaRobot, ...]
+    models: tuple[SeaRobot, ...]
+    shapings: tuple[Shaping | None, ...]
+    dt: float
+    substeps: int
+    steps: int
+    backend: Any
+    setup_errors: dict[int, SeaPinError]
+    keep: bool = False
+
+    @property
+    def nb(self) -> int:
+        """Number of systems B."""
+        return len(self.robots)
+
+    @property
+    def n(self) -> int:
+        """Joints per system."""
+        return self.robots[0].n
+
+    @property
+    def t_end(self) -> float:
+        """Time of the last sample [s]."""
+        return self.steps * self.dt
+
+    def _stack(self, name: str, robots: Sequence[SeaRobot]) -> FloatArray:
+        return np.stack([np.asarray(getattr(r.params, name), float) for r in robots])
+
+    @cached_property
+    def K(self) -> FloatArray:
+        """Nominal spring stiffness [Nm/rad], (B, n)."""
+        return self._stack("stiffness", self.models)
+
+    @cached_property
+    def D(self) -> FloatArray:
+        """Nominal spring damping [Nms/rad], (B, n)."""
+        return self._stack("damping", self.models)
+
+    @cached_property
+    def B(self) -> FloatArray:
+        """Nominal motor inertia [kg m^2], (B, n)."""
+        return self._stack("motor_inertia", self.models)
+
+    @cached_property
+    def kp(self) -> FloatArray:
+        """Motor PD stiffness K_P [Nm/rad], (B, n)."""
+        return self._stack("kp", self.models)
+
+    @cached_property
+    def kd(self) -> FloatArray:
+        """Motor PD damping K_D [Nms/rad], (B, n)."""
+        return self._stack("kd", self.models)
+
+    @cached_property
+    def q_star(self) -> FloatArray:
+        """Rest configurations q* [rad], (B, n)."""
+        return self._stack("q_star", self.models)
+
+    @cached_property
+    def theta_star(self) -> FloatArray:
+        """Motor positions holding q* against gravity (nominal model) [rad], (B, n)."""
+        return np.stack([r.theta_star() for r in self.models])
+
+    @cached_property
+    def holding_torque(self) -> FloatArray:
+        """Static motor torque g(q*) = K (theta* - q*) [Nm], (B, n)."""
+        return np.stack([r.gravity(r.q_star) for r in self.models])
+
+    @cached_property
+    def lambda0(self) -> FloatArray:
+        """One-mode eigenvalue of each system [1/s^2] (NaN where shaping failed), (B,)."""
+        return np.array([np.nan if s is None else s.lambda0 for s in self.shapings])
+
+    @staticmethod
+    def shape(models: Sequence[SeaRobot], mode: int = 0, lambda0: float | None = None
+              ) -> tuple[tuple[Shaping | None, ...], dict[int, SeaPinError]]:
+        """Shape every model at q*; failures become per-system set-up errors."""
+        out: list[Shaping | None] = []
+        errors: dict[int, SeaPinError] = {}
+        for b, robot in enumerate(models):
+            try:
+                out.append(shape_robot(robot, mode=mode, lambda0=lambda0))
+            except SeaPinError as exc:
+                out.append(None)
+                errors[b] = exc
+        return tuple(out), errors
+
+
+class Controller:
+    """Base class of closed-loop laws (see the module docstring).
+
+    Subclasses implement :meth:`control` and may override :meth:`start` (initial state and
+    set-up), :meth:`prepare` (work for a whole chunk of samples at once), :meth:`reference`,
+    and the checkpoint pair :meth:`state_dict` / :meth:`load_state_dict`.
+
+    After :meth:`start`, ``self.systems`` is the batch, ``self.window`` the evaluation window
+    per system ((B, 2) [s], NaN until known) and ``self.failures`` the systems the law gave up
+    on, with the reason (the engine stops them and records the error).
+    """
+
+    #: Short name recorded in results.
+    name = "controller"
+
+    systems: Systems
+    window: FloatArray
+    failures: dict[int, SeaPinError]
+
+    def start(self, systems: Systems) -> FloatArray:
+        """Bind to a batch and return the plant's initial states x0 (B, 4n).
+
+        The default starts every system at rest at (q*, 0, theta*, 0) and evaluates the whole
+        run. Overrides call ``super().start(systems)`` first.
+        """
+        self.systems = systems
+        self.failures = dict(systems.setup_errors)
+        self.window = np.tile([0.0, systems.t_end], (systems.nb, 1))
+        zero = np.zeros((systems.nb, systems.n))
+        return np.concatenate((systems.q_star, zero, systems.theta_star, zero), axis=1)
+
+    def prepare(self, k0: int, k1: int) -> None:
+        """Called before samples k0 .. k1 - 1 are controlled (one time chunk); default nothing."""
+
+    def control(self, k: int, t: float, state: PlantState) -> FloatArray | Command:
+        """Motor torque for sample k at time t [s] from the sampled state.
+
+        Returns:
+            The torque to hold [Nm], (B, n), or a :class:`Command` with a stage feed-forward.
+        """
+        raise NotImplementedError(f"{type(self).__name__} must implement control(k, t, state)")
+
+    def reference(self, k0: int, k1: int) -> Reference | None:
+        """The reference motion at samples k0 .. k1 - 1, or ``None`` (default)."""
+        return None
+
+    def phases(self, b: int) -> list[tuple[str, float, float]]:
+        """(name, start, end) of the phases system b went through; default one "run" phase."""
+        return [("run", 0.0, self.systems.t_end)]
+
+    def info(self, b: int) -> dict[str, Any]:
+        """Law-specific numbers of system b for the run's summary (JSON-safe); default none."""
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything of the law that evolves during a run (for checkpoints).
+
+        The default returns the instance attributes other than ``systems``, which works for
+        laws whose state is plain data (numbers, arrays, lists, dicts).
+        """
+        return {k: v for k, v in vars(self).items() if k != "systems"}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` after :meth:`start` on the same batch."""
+        vars(self).update(state)
+

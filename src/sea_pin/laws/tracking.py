@@ -1,0 +1,203 @@
+"""Laws that generate a desired link motion, filter it into motor trajectories and track them.
+
+:class:`FilteredTracking` is the common part of the paper's law and the NNM law: a desired
+link motion q_d(t) (from a subclass, a chunk of samples at a time, with its derivatives and
+its values at the RK4 stages between samples) goes through the motor filter (eq. 17-18,
+:class:`~sea_pin.laws.motor_filter.MotorFilter`) to theta_d, and the motor PD controller with
+feed-forward (eq. 19-20, :mod:`sea_pin.laws.pd`) tracks it. The plant starts in the desired
+state (q_d, dq_d, theta_d, dtheta_d)(0), so no transient is excited at t = 0 (SPEC §3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validation import FloatArray
+from ..errors import ConfigurationError
+from .base import Command, Controller, PlantState, Reference, Systems
+from .generator import LinkChunk
+from .motor_filter import MotorFilter, filter_substeps, torque_rates
+from .pd import FEEDFORWARD_MODES, feedforward, pd_feedback, stage_feedforward
+
+#: Desired signals kept per sample (rows (samples, B, n) unless noted).
+SIGNALS = ("q_d", "dq_d", "ddq_d", "dddq_d", "tau_d", "dtau_d", "theta_d", "dtheta_d", "ddtheta_d",
+           "ff", "xi", "dxi", "amplitude", "trigger_amplitude", "phase_index")
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """Desired link and motor signals on the controller's sample grid (T samples), one system.
+
+    Arrays have shape (T, n) unless noted; ``t``, ``amplitude`` (the envelope max_i a_i) and
+    ``trigger_amplitude`` (what the amplitude trigger compared, NaN at t = 0) are (T,).
+    """
+
+    t: FloatArray
+    q_d: FloatArray
+    dq_d: FloatArray
+    ddq_d: FloatArray
+    dddq_d: FloatArray
+    tau_d: FloatArray
+    dtau_d: FloatArray
+    theta_d: FloatArray
+    dtheta_d: FloatArray
+    ddtheta_d: FloatArray
+    xi: FloatArray
+    dxi: FloatArray
+    amplitude: FloatArray
+    phase_index: np.ndarray
+    trigger_amplitude: FloatArray | None = None
+    phase_spans: list[tuple[str, float, float]] = field(default_factory=list)
+    lambda0: float = float("nan")
+    ramp: float = 0.0
+
+
+class FilteredTracking(Controller):
+    """Desired link motion -> motor filter -> motor PD with feed-forward (eq. 17-20).
+
+    Subclasses implement :meth:`motion_start`, :meth:`motion` and :meth:`motion_substeps`.
+
+    Args:
+        feedforward: How the feed-forward B ddtheta_d + tau_v is applied within a sample:
+            "continuous" (default), "average" or "sample" (:func:`~sea_pin.laws.pd.stage_feedforward`).
+    """
+
+    name = "tracking"
+
+    def __init__(self, feedforward: str = "continuous") -> None:
+        if feedforward not in FEEDFORWARD_MODES:
+            raise ConfigurationError(
+                f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}")
+        self.feedforward = feedforward
+
+    # ------------------------------------------------------------------ subclass API
+    def motion_substeps(self, systems: Systems) -> int:
+        """RK4 substeps per sample of the desired motion (and of the filter)."""
+        return self._filter_m
+
+    def motion_start(self) -> LinkChunk:
+        """The desired motion at t = 0 as a chunk of one sample (stage fields unused)."""
+        raise NotImplementedError
+
+    def motion(self, k0: int, G: int) -> LinkChunk:
+        """The desired motion at samples k0+1 .. k0+G, with its RK4 stage values."""
+        raise NotImplementedError
+
+    def motion_failures(self) -> dict[int, Any]:
+        """Systems whose desired motion failed (generator divergence, ...), with the error."""
+        return {}
+
+    # ------------------------------------------------------------------ Controller
+    def start(self, systems: Systems) -> FloatArray:
+        """Set up the filter and the desired motion; the plant starts in the desired state."""
+        super().start(systems)
+        self.filter = MotorFilter(systems.K, systems.D)
+        ms = {filter_substeps(r.params.stiffness, r.params.damping, systems.dt) for r in systems.models}
+        if len(ms) > 1:
+            raise ConfigurationError(
+                f"the systems need different filter substeps {sorted(ms)} (h K/D <= 0.5); run "
+                "them in separate batches (sea_pin.studies.sweep groups them)")
+        self._filter_m = ms.pop()
+        self.m = self.motion_substeps(systems)
+        self.omega0 = np.sqrt(np.where(np.isfinite(systems.lambda0), systems.lambda0, 1.0))
+        self._kp, self._kd, self._B = systems.kp, systems.kd, systems.B
+        first = self.motion_start()
+        tau, dtau, ddtau = torque_rates(systems.backend.rnea, self.omega0, first.q, first.dq, first.ddq,
+                                        first.dddq, first.ddddq)
+        self.delta = self.filter.initial_delta(tau[0])
+        self.buffer: dict[str, FloatArray] = {}
+        self.buffer_start = 0
+        self.generated = 0
+        self._append(first, tau, dtau, ddtau, self.delta[None])
+        self.record: dict[str, list[FloatArray]] | None = (
+            {k: [v] for k, v in self.buffer.items()} if systems.keep else None)
+        b = self.buffer
+        return np.concatenate((b["q_d"][0], b["dq_d"][0], b["theta_d"][0], b["dtheta_d"][0]), axis=1)
+
+    def _append(self, chunk: LinkChunk, tau: FloatArray, dtau: FloatArray, ddtau: FloatArray | None,
+                delta: FloatArray) -> dict[str, FloatArray]:
+        th, dth, ddth = self.filter.motor_trajectory(chunk.q, chunk.dq, chunk.ddq, delta, tau, dtau, ddtau)
+        rows = {"q_d": chunk.q, "dq_d": chunk.dq, "ddq_d": chunk.ddq, "dddq_d": chunk.dddq, "tau_d": tau,
+                "dtau_d": dtau, "theta_d": th, "dtheta_d": dth, "ddtheta_d": ddth,
+                "ff": feedforward(self._B, ddth, tau), "xi": chunk.xi, "dxi": chunk.dxi,
+                "amplitude": chunk.amplitude, "trigger_amplitude": chunk.trigger, "phase_index": chunk.phase}
+        for key, value in rows.items():
+            old = self.buffer.get(key)
+            self.buffer[key] = value if old is None else np.concatenate((old, value))
+        return rows
+
+    def _generate(self, upto: int) -> None:
+        """Desired signals up to sample ``upto`` (inclusive)."""
+        G = upto - self.generated
+        if G <= 0:
+            return
+        chunk = self.motion(self.generated, G)
+        for b, exc in self.motion_failures().items():
+            self.failures.setdefault(b, exc)
+        h = self.systems.dt / self.m
+        tau_st = self.systems.backend.rnea(chunk.stage_q, chunk.stage_dq, chunk.stage_ddq)  # (G, m, 4, B, n)
+        deltas = self.filter.integrate(self.delta, tau_st.reshape((G * self.m, 4) + tau_st.shape[3:]), h)
+        delta = deltas[self.m - 1 :: self.m]
+        self.delta = deltas[-1]
+        tau, dtau, ddtau = torque_rates(self.systems.backend.rnea, self.omega0, chunk.q, chunk.dq, chunk.ddq,
+                                        chunk.dddq, chunk.ddddq)
+        rows = self._append(chunk, tau, dtau, ddtau, delta)
+        if self.record is not None:
+            for key, value in rows.items():
+                self.record[key].append(value)
+        self.generated = upto
+
+    def prepare(self, k0: int, k1: int) -> None:
+        """Desired signals and the stage feed-forward of samples k0 .. k1 - 1."""
+        last = self.systems.steps
+        self._generate(min(k1, last))
+        keep_from = max(k0 - 1, 0)
+        if keep_from > self.buffer_start:
+            cut = keep_from - self.buffer_start
+            self.buffer = {k: v[cut:] for k, v in self.buffer.items()}
+            self.buffer_start = keep_from
+        lo = keep_from - self.buffer_start
+        hi = min(k1, last) - self.buffer_start + 1
+        stages = stage_feedforward(self.buffer["ff"][lo:hi], self.feedforward, self.systems.substeps,
+                                   first=k0 == 0, last=k1 > last)
+        self._ff_stages = np.swapaxes(stages, 1, 2)  # (samples, B, 2m + 1, n)
+        self._k0 = k0
+        self._theta_d = self.buffer["theta_d"]
+        self._dtheta_d = self.buffer["dtheta_d"]
+
+    def control(self, k: int, t: float, state: PlantState) -> Command:
+        """Eq. (19): the PD on the sampled state, the feed-forward at the stage times."""
+        i = k - self.buffer_start
+        held = pd_feedback(self._kp, self._kd, state.theta, state.dtheta, self._theta_d[i], self._dtheta_d[i])
+        return Command(held, self._ff_stages[k - self._k0])
+
+    def reference(self, k0: int, k1: int) -> Reference:
+        """q_d, theta_d and the desired amplitude at samples k0 .. k1 - 1."""
+        sl = slice(k0 - self.buffer_start, k1 - self.buffer_start)
+        b = self.buffer
+        return Reference(b["q_d"][sl], b["theta_d"][sl], b["amplitude"][sl])
+
+    def desired(self, b: int) -> dict[str, FloatArray]:
+        """System b's recorded desired signals over the whole run (``systems.keep``)."""
+        if self.record is None:
+            raise ConfigurationError("the desired signals are recorded only for runs that keep time series")
+        return {k: np.concatenate(v)[:, b] for k, v in self.record.items()}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Filter state, buffers and recorded signals (for checkpoints)."""
+        return {"delta": self.delta.copy(), "buffer": dict(self.buffer), "buffer_start": self.buffer_start,
+                "generated": self.generated, "failures": dict(self.failures), "window": self.window.copy(),
+                "record": None if self.record is None else {k: list(v) for k, v in self.record.items()}}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`."""
+        self.delta = state["delta"]
+        self.buffer = dict(state["buffer"])
+        self.buffer_start = state["buffer_start"]
+        self.generated = state["generated"]
+        self.failures = dict(state["failures"])
+        self.window = state["window"].copy()
+        self.record = state["record"]
