@@ -76,3 +76,18 @@ def fft_peak_hz(t: np.ndarray, x: np.ndarray, pad: int = 8) -> float:
     a, b, c = np.log(spec[k - 1 : k + 2] + 1e-300)
     shift = 0.5 * (a - c) / (a - 2 * b + c)
     return float(freqs[k] + shift * (freqs[1] - freqs[0]))
+
+
+def passive_run(robot, x0, duration: float, substeps: int, torque=None):
+    """(t, x) of the plant alone from the rest state x0 (zero velocities) under a constant torque.
+
+    Runs the engine with the passive law; x is (T, 4n).
+    """
+    from sea_pin import Passive, simulate
+
+    n = robot.n
+    x0 = np.asarray(x0, float)
+    assert not np.any(x0[n : 2 * n]) and not np.any(x0[3 * n :]), "passive runs start at rest"
+    res = simulate(robot, Passive(x0[:n], x0[2 * n : 3 * n], np.zeros(n) if torque is None else torque),
+                   duration, substeps=substeps)
+    return res.t, np.concatenate((res.q, res.dq, res.theta, res.dtheta), axis=1)

@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from sea_pin import DampingSchedule, Experiment, ExperimentResult, TrajectoryGenerator, run_experiment
-from sea_pin.dynamics.shaping import shape_robot
-from sea_pin.engine.metrics import motion_embodiment, stiffness_embodiment, sustain_window
+from sea_pin import DampingSchedule, Experiment, FlexibleJointPlant, RunResult, run_experiment
+from sea_pin.engine.metrics import motion_embodiment, stiffness_embodiment
 from sea_pin.errors import ConfigurationError
-from sea_pin.studies.experiment import SUMMARY_KEYS, simulate_closed_loop
+from sea_pin.laws.pd import stage_feedforward
+from sea_pin.studies.experiment import SUMMARY_KEYS
 
 STEP_HALVING_TOL = 1e-8  # rad: max |q_h(t) - q_{h/2}(t)| over a 10 s run
 #: Reference run vs the same run on the general generator path, relative to each signal.
@@ -102,14 +102,16 @@ def test_stiffness_embodiment_zero_when_springs_are_the_desired_stiffness():
     )
 
 
-def test_sustain_window_without_sustain_phase_uses_whole_periods():
-    t = np.linspace(0, 10, 10001)
-    assert sustain_window(t, [("x", 0.0, 10.0)], 3.0, 0.0) == (0.0, 9.0)
+def test_without_a_sustain_phase_the_window_is_whole_periods_of_the_run():
+    run = run_experiment(Experiment(robot="paper-sim", duration=2.0, schedule=DampingSchedule.constant(-0.05)))
+    t1, t2 = run.summary["window"]
+    assert t1 == 0.0
+    assert t2 == pytest.approx(np.floor(2.0 / run.summary["period"]) * run.summary["period"], rel=1e-12)
 
 
 def test_result_round_trip(sim_run, tmp_path):
     sim_run.save(tmp_path)
-    back = ExperimentResult.load(tmp_path)
+    back = RunResult.load(tmp_path)
     np.testing.assert_array_equal(back.q, sim_run.q)
     np.testing.assert_array_equal(back.desired.theta_d, sim_run.desired.theta_d)
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -157,24 +159,45 @@ def test_experiment_file_round_trip(tmp_path):
 def test_bad_experiment_values():
     with pytest.raises(ConfigurationError, match="duration"):
         Experiment(duration=-1.0)
-    with pytest.raises(ConfigurationError, match="not supported"):
+    with pytest.raises(ConfigurationError, match="unknown key"):
         Experiment(sea={"mass": 3})
     with pytest.raises(ConfigurationError, match="feedforward"):
         Experiment(feedforward="magic")
-    with pytest.raises(ConfigurationError, match="unknown keys"):
+    with pytest.raises(ConfigurationError, match="'durations' \\(did you mean 'duration'\\?\\)"):
         Experiment.from_mapping({"robot": "paper-sim", "durations": 3})
 
 
+def _reference_loop(robot, desired, substeps, feedforward):
+    """The closed loop written plainly: PD sampled and held, stage feed-forward, plain RK4 steps."""
+    plant = FlexibleJointPlant(robot)
+    p = robot.params
+    n, T = robot.n, len(desired.t)
+    dt = float(desired.t[1] - desired.t[0])
+    h = dt / substeps
+    ff = stage_feedforward(p.motor_inertia * desired.ddtheta_d + desired.tau_d, feedforward, substeps)
+    x = np.concatenate((desired.q_d[0], desired.dq_d[0], desired.theta_d[0], desired.dtheta_d[0]))
+    xs, taus = np.empty((T, 4 * n)), np.empty((T, n))
+    for k in range(T):
+        xs[k] = x
+        pd = -p.kp * (x[2 * n : 3 * n] - desired.theta_d[k]) - p.kd * (x[3 * n :] - desired.dtheta_d[k])
+        taus[k] = pd + ff[k, 0]
+        for s in range(substeps if k + 1 < T else 0):
+            u = pd + ff[k, 2 * s : 2 * s + 3]
+            k1 = plant.derivative(x, u[0])
+            k2 = plant.derivative(x + 0.5 * h * k1, u[1])
+            k3 = plant.derivative(x + 0.5 * h * k2, u[1])
+            k4 = plant.derivative(x + h * k3, u[2])
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return xs, taus
+
+
 @pytest.mark.parametrize("feedforward", ["continuous", "average", "sample"])
-def test_run_agrees_with_the_general_generator_path(feedforward):
+def test_engine_equals_the_plain_reference_loop(feedforward):
     exp = Experiment(robot="paper-hw", duration=2.0, feedforward=feedforward)
     run = run_experiment(exp)
     robot = exp.load_robot()
-    gen = TrajectoryGenerator(robot, shape_robot(robot), exp.resolved_schedule(), exp.resolved_seed())
-    desired = gen.run(exp.duration, robot.params.dt, general=True)
-    assert [list(p) for p in desired.phase_spans] == run.summary["phases"]
     substeps = run.summary["parameters"]["integrator"]["substeps"]
-    xs, taus = simulate_closed_loop(robot, desired, substeps, feedforward)
+    xs, taus = _reference_loop(robot, run.desired, substeps, feedforward)
     n = robot.n
     for i, key in enumerate(("q", "dq", "theta", "dtheta")):
         ref = xs[:, i * n : (i + 1) * n]

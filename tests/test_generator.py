@@ -8,8 +8,9 @@ import pytest
 from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
 from sea_pin.dynamics.schedule import desired_amplitude, smoothstep5
 from sea_pin.errors import ConfigurationError, ParameterError
-from sea_pin.laws.generator import DesiredTrajectory
+from sea_pin.laws.generator import per_mode_acceleration, per_mode_jerk
 from sea_pin.laws.motor_filter import MotorFilter
+from sea_pin.laws.tracking import DesiredTrajectory
 
 LOCKSTEP = 1e-9  # rad
 #: Linear vs general generator path, relative to each signal's largest magnitude. Both take
@@ -129,30 +130,31 @@ def test_per_mode_excitation_converges_to_the_excited_mode():
 def test_per_mode_jerk_matches_finite_difference():
     robot = load_robot("paper-hw")
     sh = shape_robot(robot)
-    sched = DampingSchedule((Phase("a", (-0.3, 0.2)),), 0.0)
-    gen = TrajectoryGenerator(robot, sh, sched)
     rng = np.random.default_rng(5)
+    w, lam = sh.omega0, sh.lambda0
+
+    def acc(q, dq, xi):
+        return per_mode_acceleration(robot, sh.K_eff, q, dq, xi, w, lam, sh.q_star)
+
     for _ in range(5):
         q, dq = rng.uniform(-1, 1, 2), rng.uniform(-3, 3, 2)
         xi, dxi = np.array([-0.3, 0.2]), np.array([0.7, -0.4])
-        a = gen.acceleration(q, dq, xi)
+        a = acc(q, dq, xi)
         h = 1e-6
-        fd = (
-            gen.acceleration(q + h * dq, dq + h * a, xi + h * dxi)
-            - gen.acceleration(q - h * dq, dq - h * a, xi - h * dxi)
-        ) / (2 * h)
-        np.testing.assert_allclose(gen.jerk(q, dq, a, xi, dxi), fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+        fd = (acc(q + h * dq, dq + h * a, xi + h * dxi) - acc(q - h * dq, dq - h * a, xi - h * dxi)) / (2 * h)
+        jerk = per_mode_jerk(robot, sh.K_eff, q, dq, a, xi, dxi, w, lam)
+        np.testing.assert_allclose(jerk, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
 
 
 def test_per_mode_damping_matches_eq12():
     robot = load_robot("paper-sim")
     sh = shape_robot(robot)
-    gen = TrajectoryGenerator(robot, sh, DampingSchedule((Phase("a", (-0.3, 0.2)),), 0.0))
     q, dq = np.array([0.3, -0.4]), np.array([1.0, 2.0])
     M = robot.mass_matrix(q)
     D_d = sh.modal_damping(M, [-0.3, 0.2])
     expected = -np.linalg.solve(M, D_d @ dq + sh.lambda0 * M @ (q - sh.q_star))
-    np.testing.assert_allclose(gen.acceleration(q, dq, np.array([-0.3, 0.2])), expected, rtol=1e-12)
+    got = per_mode_acceleration(robot, sh.K_eff, q, dq, np.array([-0.3, 0.2]), sh.omega0, sh.lambda0, sh.q_star)
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 
 def test_amplitude_helper():
@@ -168,7 +170,7 @@ def test_schedule_errors():
     with pytest.raises(ConfigurationError, match="transition"):
         DampingSchedule((Phase("x", -0.1),), -1.0)
     with pytest.raises(ConfigurationError, match="shorter than"):
-        DampingSchedule((Phase("x", -0.1, duration=0.001), Phase("y", 0.0)), 0.5).start(2, 100.0)
+        DampingSchedule((Phase("x", -0.1, duration=0.001), Phase("y", 0.0)), 0.5).start(2, [100.0])
     with pytest.raises(ConfigurationError, match="per-mode xi"):
         Phase("x", (-0.1, 0.1, 0.2)).xi_vector(2)
     with pytest.raises(ParameterError, match="epsilon"):
@@ -196,13 +198,15 @@ def test_schedule_errors():
         ("ur5", None, DampingSchedule.excite_sustain_stop(amplitude=0.02), 2.0),
     ],
 )
-def test_linear_path_takes_the_general_paths_steps(name, sea, schedule, duration):
+def test_sample_maps_take_the_plain_rk4_steps(name, sea, schedule, duration):
+    # equal xi: the generator advances by 2x2 sample maps; the plain form integrates the
+    # per-mode dynamics (which reduce to eq. 21) stage by stage
     robot = load_robot(name)
     if sea is not None:
         robot = robot.replace(**sea)
     gen = TrajectoryGenerator(robot, shape_robot(robot), schedule)
     fast = gen.run(duration, robot.params.dt)
-    plain = gen.run(duration, robot.params.dt, general=True)
+    plain = gen.run(duration, robot.params.dt, plain=True)
     assert fast.phase_spans == plain.phase_spans
     assert len(fast.phase_spans) >= 2  # a switch happened
     for f in dataclasses.fields(DesiredTrajectory):
@@ -217,13 +221,19 @@ def test_linear_path_takes_the_general_paths_steps(name, sea, schedule, duration
 
 
 def test_filter_integrate_matches_its_rk4_steps():
-    filt = MotorFilter(load_robot("paper-hw"))
+    p = load_robot("paper-hw").params
+    filt = MotorFilter(p.stiffness[None], p.damping[None])
     rng = np.random.default_rng(3)
-    tau = rng.normal(size=(1000, 4, 2))
-    h = 0.5 / filt.rate  # the generator's largest step
-    delta = np.array([0.01, -0.02])
+    tau = rng.normal(size=(1000, 4, 1, 2))
+    h = 0.5 / np.max(p.stiffness / p.damping)  # the generator's largest step
+    delta = np.array([[0.01, -0.02]])
     steps = []
-    for tau_s in tau:
-        delta = filt.rk4_step(delta, tau_s, h)
+    K, D = p.stiffness, p.damping
+    for tau_s in tau:  # the RK4 formulas of D delta' + K delta = tau
+        k1 = (tau_s[0] - K * delta) / D
+        k2 = (tau_s[1] - K * (delta + 0.5 * h * k1)) / D
+        k3 = (tau_s[2] - K * (delta + 0.5 * h * k2)) / D
+        k4 = (tau_s[3] - K * (delta + h * k3)) / D
+        delta = delta + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         steps.append(delta)
-    np.testing.assert_allclose(filt.integrate(np.array([0.01, -0.02]), tau, h), steps, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(filt.integrate(np.array([[0.01, -0.02]]), tau, h), steps, rtol=0, atol=1e-15)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
+from sea_pin.laws.motor_filter import filter_substeps
 
 IDENTITY = 1e-9  # relative to the largest desired torque
 
@@ -88,11 +89,8 @@ def test_zero_damping_joint_is_algebraic():
 
 
 def test_filter_substeps_follow_the_filter_pole():
-    robot = load_robot("paper-hw")
-    gen = TrajectoryGenerator(robot, shape_robot(robot), DampingSchedule.constant(-0.1))
-    assert gen.filter.rate == pytest.approx(7.0 / 0.01)
-    assert gen.substeps(1e-3) == 2
-    fast = TrajectoryGenerator(
-        robot.replace(damping=[1e-4, 1e-4]), shape_robot(robot), DampingSchedule.constant(-0.1)
-    )
-    assert fast.substeps(1e-3) * 0.5 >= 1e-3 * 7.0 / 1e-4 * 0.5 - 1e-9
+    p = load_robot("paper-hw").params
+    assert filter_substeps(p.stiffness, p.damping, 1e-3) == 2  # K/D = 700 1/s, h K/D <= 0.5
+    fast = filter_substeps(p.stiffness, [1e-4, 1e-4], 1e-3)
+    assert fast * 0.5 >= 1e-3 * 7.0 / 1e-4 * 0.5 - 1e-9
+    assert filter_substeps(p.stiffness, [0.0, 0.0], 1e-3) == 1  # algebraic filter

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from fixtures import passive_run
 from sea_pin.dynamics.model import SeaRobot
 from sea_pin.dynamics.plant import FlexibleJointPlant
 from sea_pin.dynamics.robots import load_robot
@@ -108,13 +109,8 @@ def test_theta_star_balances_gravity(name):
 
 def test_ur5_stays_at_rest_with_motors_at_theta_star(ur5):
     """Motors at theta* and their holding torque tau_m = K (theta* - q*) = g(q*) held."""
-    plant = FlexibleJointPlant(ur5)
-    x = rest_state(ur5)
-    tau_hold = ur5.gravity(ur5.q_star)
-    drift = 0.0
-    for k in range(5000):
-        x = plant.advance(x, tau_hold, 1e-3, 2, k * 1e-3)
-        drift = max(drift, float(np.max(np.abs(x[: ur5.n] - ur5.q_star))))
+    _, xs = passive_run(ur5, rest_state(ur5), 5.0, substeps=2, torque=ur5.gravity(ur5.q_star))
+    drift = float(np.max(np.abs(xs[:, : ur5.n] - ur5.q_star)))
     assert drift < REST_DRIFT
 
 
@@ -136,7 +132,7 @@ def test_passive_energy_with_gravity_is_conserved(ur5):
     motions; total energy including the gravity potential is conserved."""
     robot = ur5.replace(damping=[0.0] * ur5.n)
     plant = FlexibleJointPlant(robot)
-    _, xs = plant.simulate_passive(rest_state(robot), 5.0, robot.params.dt, substeps=2)
+    _, xs = passive_run(robot, rest_state(robot), 5.0, substeps=2)
     E = np.array([plant.energy(x) for x in xs[::20]])
     n = robot.n
     kinetic = max(0.5 * x[n:2 * n] @ robot.mass_matrix(x[:n]) @ x[n:2 * n] for x in xs[::20])
@@ -185,15 +181,9 @@ def test_ur5_intrinsic_frequencies_match_small_amplitude_spectrum(ur5):
     Q = shaping.mode_shapes
     x = rest_state(robot)
     x[: robot.n] += Q @ np.full(robot.n, 1e-4 / np.max(np.abs(Q)))
-    plant = FlexibleJointPlant(robot)
-    tau_hold = robot.gravity(robot.q_star)
-    dt, steps = 2e-3, 2500
-    qs = [x[: robot.n]]
-    for k in range(steps):
-        x = plant.advance(x, tau_hold, dt, 1, k * dt)
-        qs.append(x[: robot.n])
-    t = np.arange(steps + 1) * dt
-    eta = (np.array(qs) - robot.q_star) @ shaping.M_star @ Q
+    slow = robot.replace(rate_hz=500.0)  # dt = 2 ms, one RK4 step per sample
+    t, xs = passive_run(slow, x, 5.0, substeps=1, torque=robot.gravity(robot.q_star))
+    eta = (xs[:, : robot.n] - robot.q_star) @ shaping.M_star @ Q
     peaks, bin_hz = spectrum_peaks(t, eta)
     assert bin_hz == pytest.approx(0.0125, rel=1e-3)
     np.testing.assert_array_less(np.abs(peaks - held), bin_hz)

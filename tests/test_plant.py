@@ -3,9 +3,12 @@
 import numpy as np
 import pytest
 
+from fixtures import passive_run
 from sea_pin import DivergenceError, FlexibleJointPlant, load_robot
-from sea_pin.dynamics.shaping import shape_robot
-from sea_pin.studies.experiment import Experiment, auto_substeps, run_experiment
+from sea_pin.dynamics.plant import AffineRK4, diverged
+from sea_pin.engine.backend import Backend
+from sea_pin.engine.loop import auto_substeps
+from sea_pin.studies.experiment import Experiment, run_experiment
 
 ENERGY_DRIFT = 1e-6  # relative, over 10 s at the default step (1 kHz, auto_substeps)
 #: advance_stages (precomputed affine maps) vs the plain RK4 formulas, relative to the state.
@@ -16,10 +19,10 @@ SAME_STEPS = 1e-12
 def test_passive_energy_conserved_without_damping(name):
     robot = load_robot(name).replace(damping=[0.0, 0.0])
     plant = FlexibleJointPlant(robot)
-    substeps = auto_substeps(robot, shape_robot(robot))
+    substeps = int(auto_substeps(robot))
     assert substeps == {"paper-sim": 4, "paper-hw": 5}[name]
     x0 = np.array([0.4, -0.3, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0])  # springs deflected, at rest
-    t, xs = plant.simulate_passive(x0, 10.0, robot.params.dt, substeps=substeps)
+    t, xs = passive_run(robot, x0, 10.0, substeps=substeps)
     E = np.array([plant.energy(x) for x in xs[::10]])
     assert E[0] > 0
     drift = np.max(np.abs(E - E[0])) / E[0]
@@ -33,7 +36,7 @@ def test_passive_energy_never_increases_with_damping(name):
     robot = load_robot(name)
     plant = FlexibleJointPlant(robot)
     x0 = np.array([0.4, -0.3, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0])
-    _, xs = plant.simulate_passive(x0, 5.0, robot.params.dt, substeps=2)
+    _, xs = passive_run(robot, x0, 5.0, substeps=2)
     E = np.array([plant.energy(x) for x in xs])
     steps = np.diff(E)
     assert np.all(steps <= 1e-12 * E[0]), steps.max()
@@ -80,36 +83,37 @@ def test_divergence_is_caught_at_its_step(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["paper-sim", "paper-hw", "ur5"])
-def test_advance_stages_takes_plain_rk4_steps(name):
+def test_affine_maps_take_plain_rk4_steps(name):
     robot = load_robot(name)
     plant = FlexibleJointPlant(robot)
     n, substeps, dt = robot.n, 3, 1e-3
     rng = np.random.default_rng(7)
     x = np.concatenate((robot.q_star + 0.3 * rng.normal(size=n), rng.normal(size=n),
                         robot.q_star + 0.3 * rng.normal(size=n), rng.normal(size=n)))
-    got, plain = x, x
+    p = robot.params
     h = dt / substeps
-    for k in range(20):
+    step = AffineRK4(p.stiffness[None], p.damping[None], p.motor_inertia[None], h,
+                     Backend([robot.model]).plant_aba())
+    got, plain = x[None], x
+    for _ in range(20):
         tau = rng.normal(size=(2 * substeps + 1, n))
-        got = plant.advance_stages(got, tau, dt, substeps, k * dt)
+        got = step.advance(got, tau[None], substeps)
         for s in range(substeps):  # the RK4 formulas, stage torques rows 2s, 2s+1 (twice), 2s+2
             k1 = plant.derivative(plain, tau[2 * s])
             k2 = plant.derivative(plain + 0.5 * h * k1, tau[2 * s + 1])
             k3 = plant.derivative(plain + 0.5 * h * k2, tau[2 * s + 1])
             k4 = plant.derivative(plain + h * k3, tau[2 * s + 2])
             plain = plain + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    assert np.max(np.abs(got - plain)) <= SAME_STEPS * np.max(np.abs(plain))
+    assert np.max(np.abs(got[0] - plain)) <= SAME_STEPS * np.max(np.abs(plain))
     held = rng.normal(size=n)
-    one = plant.advance(x, held, dt, 1, 0.0)
-    np.testing.assert_allclose(one, plant.rk4_step(x, held, dt), rtol=0, atol=SAME_STEPS * np.abs(x).max())
+    one = step(x[None], np.broadcast_to(held, (1, 3, n)))[0]
+    np.testing.assert_allclose(one, plant.rk4_step(x, held, h), rtol=0, atol=SAME_STEPS * np.abs(x).max())
 
 
 def test_divergence_check_is_exact():
     # entries below the bound whose squares sum beyond it pass; one entry at the bound fails
-    plant = FlexibleJointPlant(load_robot("paper-hw").replace(damping=[0.0, 0.0]))
-    big = np.full(8, 0.5e6)
-    assert np.all(np.isfinite(plant.advance(big, np.zeros(2), 1e-12, 1, 0.0)))
-    with pytest.raises(DivergenceError):
-        plant.advance(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.01e6]), np.zeros(2), 1e-12, 1, 0.0)
-    with pytest.raises(DivergenceError):
-        plant.advance(np.array([np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), np.zeros(2), 1e-3, 1, 0.0)
+    big = np.full((1, 8), 0.5e6)
+    assert not diverged(big)[0]
+    assert diverged(np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0e6]]))[0]
+    assert diverged(np.array([[np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]))[0]
+    assert diverged(np.array([[0.0] * 7 + [np.inf], [0.0] * 8])).tolist() == [True, False]

@@ -17,6 +17,7 @@ import pytest
 from fixtures import TABLE1, planar_two_link_mass_matrix
 from sea_pin.cli import main
 from sea_pin.errors import ParameterError
+from sea_pin.studies import report
 from sea_pin.studies import reproduce as rp
 
 #: Values in report.md are printed with 4 significant decimals; compare at that precision.
@@ -26,7 +27,7 @@ PRINT_RTOL = 1e-3
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("reproduce_quick")
-    numbers = rp.reproduce(out, grid=3, quick=True)
+    numbers = report.reproduce(out, grid=3, quick=True)
     return out, numbers
 
 
@@ -223,7 +224,7 @@ def test_fig7_ratio_and_phase_follow_the_linear_filter(quick):
 @pytest.mark.slow
 def test_second_run_gives_identical_numbers(quick, tmp_path):
     out, numbers = quick
-    again = rp.reproduce(tmp_path, grid=3, quick=True)
+    again = report.reproduce(tmp_path, grid=3, quick=True)
     assert json.loads(json.dumps(again)) == json.loads(json.dumps(numbers))
 
     def stable(path: Path) -> list[str]:
@@ -278,3 +279,33 @@ def test_grid_and_cli_errors(capsys):
         rp.stiffness_grid(1)
     assert main(["reproduce", "--out", "unused", "--grid", "1"]) == 2
     assert "--grid 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_full_reproduction_numbers_unchanged_by_the_engine(tmp_path):
+    # every number of `sea-pin reproduce` (grid 8, the whole amplitude series) as before the
+    # one-engine refactor: 1e-12 relative, tracking errors and link differences 1e-6
+    before = json.loads((Path(__file__).parent / "data" / "before_engine.json").read_text())["reproduce"]
+    now = report.reproduce(tmp_path)
+    compared = []
+
+    def walk(old, new, path):
+        if isinstance(old, dict):
+            for key, value in old.items():
+                if key == "engine":  # the sweep engine's name: there is one engine now
+                    continue
+                walk(value, new[key], f"{path}/{key}")
+        elif isinstance(old, list):
+            assert len(old) == len(new), path
+            for i, (a, b) in enumerate(zip(old, new, strict=True)):
+                walk(a, b, f"{path}[{i}]")
+        elif isinstance(old, float):
+            loose = "tracking_error" in path or "link_difference" in path
+            assert new == pytest.approx(old, rel=1e-6 if loose else 1e-12, abs=0), path
+            compared.append(path)
+        else:
+            assert new == old, path
+
+    walk(before, json.loads(json.dumps(now)), "")
+    assert len(compared) > 300
+    assert now["sweep"]["status_counts"]["incomplete"] == 0

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fixtures import fft_peak_hz, write_one_joint_sea
-from sea_pin import FlexibleJointPlant, load_robot
+from fixtures import fft_peak_hz, passive_run, write_one_joint_sea
+from sea_pin import load_robot
 from sea_pin.dynamics.shaping import (
     desired_stiffness,
     first_eigenvalue,
@@ -152,13 +152,12 @@ def test_one_joint_modes_are_the_two_mass_frequencies(one_joint):
 def test_one_joint_simulated_spectrum(one_joint):
     robot = load_robot(one_joint)
     free = np.sqrt(K * (J + B) / (J * B)) / (2 * np.pi)
-    plant = FlexibleJointPlant(robot)
-    t, xs = plant.simulate_passive(np.array([0.1, 0.0, 0.0, 0.0]), 20.0, 1e-3, substeps=4)
+    t, xs = passive_run(robot, np.array([0.1, 0.0, 0.0, 0.0]), 20.0, substeps=4)
     df = 1.0 / 20.0
     assert fft_peak_hz(t, xs[:, 0]) == pytest.approx(free, abs=df)
     # with a very heavy motor the motor barely moves: the link rings at the locked frequency
     heavy = load_robot(one_joint, motor_inertia=[1e6])
-    t, xs = FlexibleJointPlant(heavy).simulate_passive(np.array([0.1, 0.0, 0.0, 0.0]), 20.0, 1e-3, 4)
+    t, xs = passive_run(heavy, np.array([0.1, 0.0, 0.0, 0.0]), 20.0, substeps=4)
     assert fft_peak_hz(t, xs[:, 0]) == pytest.approx(np.sqrt(K / J) / (2 * np.pi), abs=df)
 
 

@@ -1,4 +1,4 @@
-"""Stiffness sweeps: reference/batched engines, resume, executors, files, CLI hooks."""
+"""Stiffness sweeps: single runs vs sweep points, resume, executors, files, CLI hooks."""
 
 import argparse
 import json
@@ -14,12 +14,7 @@ from sea_pin.cli import sweep as cli_sweep
 from sea_pin.dynamics.schedule import DampingSchedule
 from sea_pin.errors import ConfigurationError, ParameterError
 from sea_pin.studies.experiment import Experiment, run_experiment
-from sea_pin.studies.sweep import SweepResult, grid_substeps, parse_grid, run_stiffness_batch, run_sweep
-
-#: Reference-engine sweep vs run_experiment at the same point.
-RTOL_REF = 1e-12
-#: Batched vs reference engine.
-RTOL_BATCH = 1e-10
+from sea_pin.studies.sweep import SweepResult, grid_substeps, parse_grid, run_points, run_sweep
 
 K1 = [300.0, 600.0]
 K2 = [350.0, 650.0]
@@ -36,38 +31,27 @@ def base():
 
 @pytest.fixture(scope="module")
 def local(base):
-    return run_sweep(base, K1, K2, engine="batch", progress=False, batch_size=2, num_threads=1)
+    return run_sweep(base, K1, K2, progress=False, batch_size=2, num_threads=1)
 
 
-def _assert_same(a, b, rtol=0.0):
-    np.testing.assert_array_equal(a.status, b.status)
-    for key in ("alpha", "beta", "eigenvalue_variation", "lambda0"):
-        np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=rtol, atol=0, err_msg=key)
-    np.testing.assert_allclose(
-        a.extra["final_state"],
-        b.extra["final_state"],
-        rtol=rtol,
-        atol=rtol * np.nanmax(np.abs(b.extra["final_state"])),
-    )
+def _assert_same(a, b):
+    """Two sweeps hold the same bits: every array of sweep.npz."""
+    for key, value in a.arrays().items():
+        np.testing.assert_array_equal(value, b.arrays()[key], err_msg=key)
 
 
-def test_reference_sweep_equals_single_runs_and_batch(base, local):
-    ref = run_sweep(base, K1, K2, engine="reference", progress=False)
-    assert ref.alpha.shape == (2, 2)
+def test_sweep_points_equal_single_runs(base, local):
+    assert local.alpha.shape == (2, 2)
+    # a sweep integrates every point with one step, the finest of its grid
+    assert local.experiment["substeps"] == grid_substeps(base, [(a, b) for a in K1 for b in K2])
     for i, k1 in enumerate(K1):
         for j, k2 in enumerate(K2):
-            # a sweep integrates every point with one step, the finest of its grid
-            assert ref.experiment["substeps"] == grid_substeps(base, [(a, b) for a in K1 for b in K2])
-            single = run_experiment(
-                base.replace(substeps=ref.experiment["substeps"], sea={"stiffness": [k1, k2]})
-            )
-            assert ref.status[i, j] == single.summary["status"] == "ok"
-            for key in ("alpha", "beta", "eigenvalue_variation", "lambda0"):
-                np.testing.assert_allclose(
-                    getattr(ref, key)[i, j], single.summary[key], rtol=RTOL_REF, atol=0
-                )
-    _assert_same(local, ref, RTOL_BATCH)
-    assert local.engine == "batch"
+            single = run_experiment(base.replace(substeps=local.experiment["substeps"], sea={"stiffness": [k1, k2]}))
+            assert local.status[i, j] == single.summary["status"] == "ok"
+            point = local.point(i, j).summary
+            for key in ("alpha", "beta", "eigenvalue_variation", "lambda0", "max_link_tracking_error",
+                        "motor_energy", "window", "phases"):
+                assert point[key] == single.summary[key], key
 
 
 def test_interrupted_sweep_resumes_to_identical_result(base, local, tmp_path):
@@ -75,12 +59,12 @@ def test_interrupted_sweep_resumes_to_identical_result(base, local, tmp_path):
 
     def stop_after_two(done, total):
         calls.append((done, total))
-        if done >= 2:
+        if done >= 1.5 * base.duration:  # simulated system-seconds: half-way through the second point
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         run_sweep(base, K1, K2, out_dir=tmp_path, progress=stop_after_two, batch_size=1, num_threads=1)
-    assert len(list((tmp_path / "points").glob("point_*.json"))) == 2
+    assert len(list((tmp_path / "points").glob("point_*.json"))) == 1
     seen = []
     resumed = run_sweep(
         base,
@@ -88,11 +72,12 @@ def test_interrupted_sweep_resumes_to_identical_result(base, local, tmp_path):
         K2,
         out_dir=tmp_path,
         resume=True,
-        batch_size=2,
+        batch_size=1,
         num_threads=1,
         progress=lambda d, t: seen.append(d),
     )
-    assert seen == [4]  # the two missing points ran as one batch
+    # the progress bar counts simulated time; the finished point counts from the start
+    assert seen[0] > base.duration and seen[-1] == pytest.approx(4 * base.duration, rel=1e-9)
     _assert_same(resumed, local)
     # a different grid in the same folder is refused
     with pytest.raises(ConfigurationError, match="different sweep"):
@@ -144,10 +129,10 @@ def test_save_load_and_summary(local, tmp_path):
 
 
 def test_general_stiffness_list_and_failures(base):
-    recs = run_stiffness_batch(base, [[400.0, 400.0]], engine="reference")
-    assert recs[0]["status"] == "ok" and recs[0]["alpha"] > 1.0
+    recs = run_points(base, [[400.0, 400.0]])
+    assert recs[0].status == "ok" and recs[0].alpha > 1.0
     diverging = base.replace(duration=0.1, sea={"motor_inertia": 1e-3, "kd": 10.0})
-    res = run_sweep(diverging, [100.0], [100.0, 800.0], engine="reference", progress=False)
+    res = run_sweep(diverging, [100.0], [100.0, 800.0], progress=False)
     assert list(res.status.ravel()) == ["diverged", "diverged"]
     for reason in res.reasons.ravel():
         assert re.search(r"DivergenceError: simulation diverged at t=0\.0\d* s", reason), reason
@@ -166,10 +151,12 @@ def test_bad_inputs_are_named(base):
     timed = base.replace(schedule=DampingSchedule.excite_sustain_stop(amplitude=None, excite_duration=2.0))
     with pytest.raises(ConfigurationError, match="amplitude-triggered"):
         run_sweep(timed, K1, K2, progress=False)
-    with pytest.raises(ParameterError, match="engine"):
-        run_sweep(base, K1, K2, engine="gpu")
-    with pytest.raises(ConfigurationError, match="2-joint"):
-        run_sweep(Experiment(robot="ur5"), K1, K2)
+    with pytest.raises(ParameterError, match="two distinct joints"):
+        run_sweep(base, K1, K2, joints=(0, 0))
+    with pytest.raises(ParameterError, match="out of range"):
+        run_sweep(base, K1, K2, joints=(0, 5))
+    with pytest.raises(ConfigurationError, match="work limit"):
+        run_sweep(base, parse_grid("100:800:100000"), parse_grid("100:800:100000"), progress=False)
 
 
 def test_cli_hooks(tmp_path, capsys):
@@ -187,8 +174,6 @@ def test_cli_hooks(tmp_path, capsys):
             "0.3",
             "--duration",
             "2.6",
-            "--engine",
-            "reference",
         ]
     )
     assert cli_sweep.run(args) == 0

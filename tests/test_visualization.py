@@ -27,8 +27,9 @@ from sea_pin.cli.view import add_arguments, run
 from sea_pin.dynamics.model import SeaRobot
 from sea_pin.dynamics.parameters import SeaParameters
 from sea_pin.dynamics.schedule import DampingSchedule
+from sea_pin.engine.results import RunResult
 from sea_pin.errors import ParameterError, RobotFileError, RobotModelError
-from sea_pin.studies.experiment import Experiment, ExperimentResult, run_experiment
+from sea_pin.studies.experiment import Experiment, run_experiment
 from sea_pin.views import meshcat as visualization
 from sea_pin.views.meshcat import (
     DEFLECTION_COLOR,
@@ -70,7 +71,7 @@ def robot() -> SeaRobot:
 
 
 @pytest.fixture(scope="module")
-def result() -> ExperimentResult:
+def result() -> RunResult:
     return run_experiment(Experiment(robot="paper-hw", duration=2.0, schedule=SUSTAIN))
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
@@ -25,7 +26,6 @@ from ..studies.design import (
     one_mode_residual,
     optimise_stiffness,
 )
-from .._io import atomic_write
 from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment
 
 

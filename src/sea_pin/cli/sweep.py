@@ -105,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
     if best is not None:
         print(f"argmax alpha = {best['alpha']:.4f} at k = ({best['k1']:.6g}, {best['k2']:.6g}) "
               f"Nm/rad, beta = {best['beta']:.4f}")
-    print(f"Spearman correlation of alpha with beta: {summ['spearman_alpha_beta']:.4f}")
+    rho = summ["spearman_alpha_beta"]
+    print("Spearman correlation of alpha with beta: " + ("undefined (fewer than 3 points)" if rho is None
+                                                          else f"{rho:.4f}"))
     print("status: " + ", ".join(f"{k} {v}" for k, v in summ["status_counts"].items()))
     print(f"wrote {Path(args.out) / 'sweep.npz'}, summary.json, alpha.png, beta.png")
     return 0

@@ -312,7 +312,7 @@ class ScheduleState:
         return self._ramp_end
 
     def target(self) -> FloatArray:
-        """xi of each system's current phase, (B, n) (its value outside ramps)."""
+        """Xi of each system's current phase, (B, n) (its value outside ramps)."""
         return self.xis[self.index]
 
     @property

@@ -261,7 +261,7 @@ class Engine:
                 k1 = min(k0 + self.chunk, T)
                 x = self._chunk(k0, k1, x, alive, plant_errors, kept)
                 if progress is not None:
-                    progress((k1 - k0) * dt * nb)
+                    progress((min(k1, T - 1) - k0) * dt * nb)
                 if checkpoint is not None and k1 < T and time.monotonic() - last_save >= checkpoint.every:
                     checkpoint.save({"k": k1, "x": x, "alive": alive, "plant_errors": plant_errors,
                                      "kept": kept, "law": law.state_dict(), "acc": self.acc.state_dict(),

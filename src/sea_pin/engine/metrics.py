@@ -36,17 +36,8 @@ def speed(v: FloatArray) -> FloatArray:
 
 
 def stiffness_gap(K: FloatArray, K_d: FloatArray) -> FloatArray:
-    """||K - K_d||_F (..., n, n) -> (...) [Nm/rad] (the integrand of eq. 23's numerator).
-
-    K is diagonal (..., n) or a matrix (..., n, n).
-    """
-    K = np.asarray(K, float)
-    diff = -np.asarray(K_d, float)
-    if K.ndim == diff.ndim - 1:
-        idx = np.arange(K.shape[-1])
-        diff[..., idx, idx] += K
-    else:
-        diff = diff + K
+    """||K - K_d||_F for stiffness matrices (..., n, n) -> (...) [Nm/rad] (eq. 23's integrand)."""
+    diff = np.asarray(K, float) - np.asarray(K_d, float)
     return np.sqrt(np.sum(diff * diff, axis=(-2, -1)))
 
 
@@ -122,6 +113,7 @@ def stiffness_embodiment(t: ArrayLike, K: ArrayLike, K_d: ArrayLike) -> float:
     """
     t = np.asarray(t, float)
     K = np.asarray(K, float)
+    K = np.diag(K) if K.ndim == 1 else K
     norm = float(np.linalg.norm(K))
     return _integral(t, stiffness_gap(K, K_d)) / (norm * float(t[-1] - t[0]))
 
@@ -289,7 +281,10 @@ class Accumulator:
             self.has_reference = True
             if cs.size:
                 Md = self.mass(reference.q[cs, bs], bs)
-                gap[cs, bs] = stiffness_gap(self.K[bs], self.lambda0[bs, None, None] * Md)
+                K = np.zeros(Md.shape)
+                idx = np.arange(self.n)
+                K[:, idx, idx] = self.K[bs]
+                gap[cs, bs] = stiffness_gap(K, self.lambda0[bs, None, None] * Md)
             self.max_link = np.maximum(self.max_link, np.max(np.abs(q - reference.q), axis=(0, 2)))
             if reference.theta is not None:
                 self.max_motor = np.maximum(self.max_motor, np.max(np.abs(theta - reference.theta), axis=(0, 2)))

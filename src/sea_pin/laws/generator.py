@@ -222,6 +222,8 @@ class LinkGenerator:
         dt: Controller sample period [s].
         m: RK4 substeps per sample.
         snap: Also give the fourth derivative (for filters with D = 0 joints).
+        plain: Integrate step by step with the per-mode dynamics even for equal xi (the plain
+            form of the sample maps; equal to rounding, for tests).
     """
 
     models: tuple[SeaRobot, ...]
@@ -231,13 +233,16 @@ class LinkGenerator:
     dt: float
     m: int
     snap: bool = False
+    plain: bool = False
     failures: dict[int, SeaPinError] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         nb, n = len(self.models), self.models[0].n
         self.nb, self.n = nb, n
         self.per_mode = self.schedule.per_mode
-        if self.per_mode and self.snap:
+        #: Whether the dynamics are integrated stage by stage (per-mode xi, or ``plain``).
+        self.general = self.per_mode or self.plain
+        if self.general and self.snap:
             raise ConfigurationError(
                 "per-mode xi with joints whose damping D = 0 is not supported: their motor "
                 "acceleration needs the fourth derivative of q_d, which is available for equal xi "
@@ -274,7 +279,7 @@ class LinkGenerator:
                     ddxi: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray | None]:
         """(ddq_d, dddq_d, ddddq_d or None) at samples (..., B, n) from (e, de) and xi(t)."""
         lam, w = self.lambda0[:, None], self.omega0[:, None]
-        if not self.per_mode:
+        if not self.general:
             dde = acceleration(e, de, xi, w, lam)
             ddde = jerk(de, dde, xi, dxi, w, lam)
             return dde, ddde, snap(de, dde, ddde, xi, dxi, ddxi, w, lam) if self.snap else None
@@ -395,7 +400,7 @@ class LinkGenerator:
         for c in range(G):
             t = (k0 + c) * dt
             starts[c] = self.E
-            if self.per_mode:
+            if self.general:
                 sq[c], sv[c], sa[c] = self._step_general(t)
             else:
                 maps.append(self._step_linear(t))
@@ -424,7 +429,7 @@ class LinkGenerator:
                 XI[c] = sched.target()
             else:
                 XI[c], DXI[c], DDXI[c] = sched.xi(t1)
-        if not self.per_mode:
+        if not self.general:
             Gm = np.stack(maps)  # (G, B, m, 4, 3, 2)
             S0 = starts[:, :, None, None, None, 0]  # (G, B, 1, 1, 1, n)
             S1 = starts[:, :, None, None, None, 1]

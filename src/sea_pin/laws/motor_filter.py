@@ -33,6 +33,9 @@ from ..errors import ConfigurationError
 #: s |dq_d| [rad] (see :func:`torque_rates`).
 FD_STEP = 3e-3
 
+#: Step of the d^2 tau_d/dt^2 difference, as s sqrt(lambda0) (see :func:`torque_rates`).
+FD_STEP_2 = 1e-2
+
 _OFFSETS = np.array([-3.0, -2.0, -1.0, 1.0, 2.0, 3.0])
 
 
@@ -43,19 +46,29 @@ def filter_substeps(stiffness: FloatArray, damping: FloatArray, dt: float) -> in
     return max(1, math.ceil(dt * rate / 0.5 - 1e-12))
 
 
+def _central(rnea: Any, s: FloatArray, path: Any) -> FloatArray:
+    """RNEA at s = 0, -3, -2, -1, 1, 2, 3 steps along ``path(o)`` (one batched call), (7, ...)."""
+    o = _OFFSETS.reshape((6,) + (1,) * s.ndim) * s
+    qs, vs, as_ = path(o)
+    return rnea(qs, vs, as_)
+
+
 def torque_rates(rnea: Any, omega0: FloatArray, q: FloatArray, dq: FloatArray, ddq: FloatArray,
                  dddq: FloatArray, ddddq: FloatArray | None = None
                  ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
     r"""tau_d, d tau_d/dt and (with ``ddddq``) d^2 tau_d/dt^2 at samples (..., B, n) [Nm, Nm/s, Nm/s^2].
 
     tau_d = RNEA(q_d, dq_d, ddq_d) (eq. 18). Its time derivatives are derivatives of
-    s -> RNEA(path(s)) at s = 0 along the Taylor path of the desired motion,
-    path(s) = (q + s dq + s^2/2 ddq, dq + s ddq + s^2/2 dddq, ddq + s dddq + s^2/2 ddddq) (the
-    quadratic terms only when the second derivative is asked for), from one batched RNEA call
-    at s = 0, +-1, +-2, +-3 steps: 6th-order central differences. RNEA is quadratic in
-    the velocity and linear in the acceleration, so only its dependence on q is truncated,
-    ~(s |dq|)^6 / 140 with s |dq| = :data:`FD_STEP`: 1e-13 relative, as exact as
-    ``computeRNEADerivatives`` (dtau/dq dq + dtau/dv ddq + M dddq) in double precision.
+    s -> RNEA(path(s)) at s = 0 along the Taylor path of the desired motion, from batched RNEA
+    calls at s = 0, +-1, +-2, +-3 steps (6th-order central differences):
+
+    * d tau_d/dt along the straight path (q + s dq, dq + s ddq, ddq + s dddq). RNEA is quadratic
+      in the velocity and linear in the acceleration, so only its dependence on q is truncated,
+      ~(s |dq|)^6 / 140 with s |dq| = :data:`FD_STEP`: 1e-13 relative, as exact as
+      ``computeRNEADerivatives`` (dtau/dq dq + dtau/dv ddq + M dddq) in double precision.
+    * d^2 tau_d/dt^2 (for D = 0 joints) along the quadratic path, whose second derivative is
+      (ddq, dddq, ddddq), with steps s sqrt(lambda0) = :data:`FD_STEP_2`: truncation
+      ~(s sqrt(lambda0))^6, rounding ~1e-16 / (s sqrt(lambda0))^2, both below 1e-11.
 
     Args:
         rnea: ``rnea(q, v, a)`` over (..., B, n) arrays (the backend's).
@@ -64,19 +77,25 @@ def torque_rates(rnea: Any, omega0: FloatArray, q: FloatArray, dq: FloatArray, d
     """
     scale = np.maximum(np.max(np.abs(dq), axis=-1), 1e-3 * omega0)  # (..., B)
     s = (FD_STEP / scale)[..., None]  # (..., B, 1)
-    o = _OFFSETS.reshape((6,) + (1,) * q.ndim) * s  # (6, ..., B, 1)
-    if ddddq is None:
-        path = (q + o * dq, dq + o * ddq, ddq + o * dddq)
-    else:
-        h2 = 0.5 * o * o
-        path = (q + o * dq + h2 * ddq, dq + o * ddq + h2 * dddq, ddq + o * dddq + h2 * ddddq)
-    f = rnea(np.concatenate((q[None], path[0])), np.concatenate((dq[None], path[1])),
-             np.concatenate((ddq[None], path[2])))
-    tau, m3, m2, m1, p1, p2, p3 = f
+
+    def line(o: FloatArray) -> tuple[FloatArray, ...]:
+        return (np.concatenate((q[None], q + o * dq)), np.concatenate((dq[None], dq + o * ddq)),
+                np.concatenate((ddq[None], ddq + o * dddq)))
+
+    tau, m3, m2, m1, p1, p2, p3 = _central(rnea, s, line)
     dtau = ((p3 - m3) - 9.0 * (p2 - m2) + 45.0 * (p1 - m1)) / (60.0 * s)
     if ddddq is None:
         return tau, dtau, None
-    ddtau = (2.0 * (p3 + m3) - 27.0 * (p2 + m2) + 270.0 * (p1 + m1) - 490.0 * tau) / (180.0 * s * s)
+    s2 = np.broadcast_to((FD_STEP_2 / omega0)[:, None], s.shape)
+    d4 = ddddq
+
+    def parabola(o: FloatArray) -> tuple[FloatArray, ...]:
+        h = 0.5 * o * o
+        return (np.concatenate((q[None], q + o * dq + h * ddq)), np.concatenate((dq[None], dq + o * ddq + h * dddq)),
+                np.concatenate((ddq[None], ddq + o * dddq + h * d4)))
+
+    f0, m3, m2, m1, p1, p2, p3 = _central(rnea, s2, parabola)
+    ddtau = (2.0 * (p3 + m3) - 27.0 * (p2 + m2) + 270.0 * (p1 + m1) - 490.0 * f0) / (180.0 * s2 * s2)
     return tau, dtau, ddtau
 
 
@@ -110,7 +129,7 @@ class MotorFilter:
         return bool(self.algebraic.any())
 
     def delta_rate(self, delta_dyn: FloatArray, tau: FloatArray) -> FloatArray:
-        """d delta/dt = D^-1 (tau_d - K delta) of the joints with D > 0 (eq. 17)."""
+        """D delta/dt = D^-1 (tau_d - K delta) of the joints with D > 0 (eq. 17)."""
         return (tau[..., self.dynamic] - self.K_dyn * delta_dyn) / self.D_dyn
 
     def initial_delta(self, tau: FloatArray) -> FloatArray:

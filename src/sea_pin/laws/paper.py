@@ -59,13 +59,16 @@ class PaperLaw(FilteredTracking):
         seed: Initial velocity seed of the generator (SPEC §4).
         feedforward: "continuous" (default), "average" or "sample" (see
             :func:`~sea_pin.laws.pd.stage_feedforward`).
+        plain: Integrate the generator step by step even where its sample maps apply (equal to
+            rounding; for tests).
     """
 
     name = "paper"
 
     def __init__(self, schedule: DampingSchedule | None = None, seed: Seed | None = None,
-                 feedforward: str = "continuous") -> None:
+                 feedforward: str = "continuous", plain: bool = False) -> None:
         super().__init__(feedforward)
+        self.plain = plain
         self.schedule = schedule or DampingSchedule.excite_sustain_stop()
         self.seed = seed or Seed()
         names = [p.name for p in self.schedule.phases]
@@ -91,7 +94,7 @@ class PaperLaw(FilteredTracking):
         """q_d(0) = q*, dq_d(0) = epsilon e (SPEC §4)."""
         s = self.systems
         self.generator = LinkGenerator(s.models, s.shapings, self.schedule, self.seed, s.dt, self.m,
-                                       snap=self.filter.needs_snap)
+                                       snap=self.filter.needs_snap, plain=self.plain)
         g = self.generator
         e, de = (x[None] for x in g.initial())
         xi, dxi, ddxi = (x[None] for x in g.sched.xi(0.0))
@@ -166,7 +169,7 @@ class PaperLaw(FilteredTracking):
 
 def desired_trajectory(robot: SeaRobot, schedule: DampingSchedule, seed: Seed, duration: float, *,
                        shaping: Shaping | None = None, dt: float | None = None,
-                       feedforward: str = "continuous") -> DesiredTrajectory:
+                       feedforward: str = "continuous", plain: bool = False) -> DesiredTrajectory:
     """The paper law's desired trajectory alone (generator and motor filter, no plant).
 
     Args:
@@ -176,7 +179,7 @@ def desired_trajectory(robot: SeaRobot, schedule: DampingSchedule, seed: Seed, d
         duration: Run length [s].
         shaping: Eigenmode shaping (default ``shape_robot(robot)``).
         dt: Sample period [s] (default the robot's controller period).
-        feedforward: As :class:`PaperLaw`.
+        feedforward, plain: As :class:`PaperLaw`.
     """
     from ..engine.backend import Backend
     from ..engine.budget import samples
@@ -186,7 +189,7 @@ def desired_trajectory(robot: SeaRobot, schedule: DampingSchedule, seed: Seed, d
     shaping = shaping or shape_robot(robot)
     systems = Systems(robots=(robot,), models=(robot,), shapings=(shaping,), dt=dt, substeps=1, steps=steps,
                       backend=Backend([robot.model]), setup_errors={}, keep=True)
-    law = PaperLaw(schedule, seed, feedforward)
+    law = PaperLaw(schedule, seed, feedforward, plain)
     law.start(systems)
     law.prepare(0, steps + 1)
     if law.failures:
@@ -208,6 +211,7 @@ class TrajectoryGenerator:
                  ) -> None:
         self.robot, self.shaping, self.schedule, self.seed = robot, shaping, schedule, seed or Seed()
 
-    def run(self, duration: float, dt: float) -> DesiredTrajectory:
-        """The desired trajectory at the T = round(duration/dt) + 1 sample times."""
-        return desired_trajectory(self.robot, self.schedule, self.seed, duration, shaping=self.shaping, dt=dt)
+    def run(self, duration: float, dt: float, *, plain: bool = False) -> DesiredTrajectory:
+        """The desired trajectory at the T = round(duration/dt) + 1 sample times (``plain``: see PaperLaw)."""
+        return desired_trajectory(self.robot, self.schedule, self.seed, duration, shaping=self.shaping, dt=dt,
+                                  plain=plain)

@@ -47,6 +47,7 @@ with warnings.catch_warnings():
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.robots import load_robot
+from ..engine.results import RunResult
 from ..errors import (
     ConfigurationError,
     DimensionError,
@@ -54,7 +55,6 @@ from ..errors import (
     RobotFileError,
     RobotModelError,
 )
-from ..engine.results import RunResult
 from ..studies.experiment import Experiment, run_experiment
 
 __all__ = [
