@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import difflib
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DimensionError, ParameterError
+from .errors import DimensionError, ParameterError, SeaPinError
 
 #: Float arrays of any shape (dtype float64 at run time).
 FloatArray = NDArray[Any]
@@ -84,3 +85,36 @@ def frozen(arr: Sequence[float] | FloatArray) -> FloatArray:
     out = np.array(arr, dtype=float)
     out.setflags(write=False)
     return out
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the closest of ``choices`` (difflib), or ``""``."""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def reject_unknown(
+    keys: Iterable[str],
+    known: Iterable[str],
+    where: str,
+    *,
+    what: str = "key",
+    error: type[SeaPinError] = ParameterError,
+) -> None:
+    """Raise ``error`` naming every key of ``keys`` that is not in ``known``, with a suggestion.
+
+    Args:
+        keys: Keys found in the user's file or mapping.
+        known: Keys that are allowed there.
+        where: Where they were found, e.g. ``"ur10.toml: [sea]"`` (starts the message).
+        what: What a key is called in the message (``"key"``, ``"table"``).
+        error: Exception class to raise (a :class:`SeaPinError` subclass).
+    """
+    allowed = sorted(set(known))
+    unknown = [k for k in keys if k not in allowed]
+    if unknown:
+        each = "; ".join(f"'{k}'{did_you_mean(k, allowed)}" for k in unknown)
+        plural = "s" if len(unknown) > 1 else ""
+        raise error(
+            f"{where}: unknown {what}{plural} {each}. Known {what}s: {allowed}; fix the spelling or remove it"
+        )

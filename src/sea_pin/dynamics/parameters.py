@@ -3,36 +3,63 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_positive_vector, as_vector
-from ..errors import ParameterError
+from .._validation import FloatArray, as_vector, did_you_mean, frozen
+from ..errors import DimensionError, ParameterError
+from . import schema
+
+#: Per-joint fields checked by the schema key of the same name.
+_CHECKED = {
+    "stiffness": "sea.stiffness",
+    "damping": "sea.damping",
+    "motor_inertia": "sea.motor_inertia",
+    "gear_ratio": "sea.gear_ratio",
+    "deflection_limit": "sea.deflection_limit",
+    "torque_limit": "sea.torque_limit",
+    "kp": "controller.kp",
+    "torque_constant": "motor.torque_constant",
+    "winding_resistance": "motor.winding_resistance",
+    "gearbox_efficiency": "motor.gearbox_efficiency",
+}
+
+
+def _motor_default(path: str) -> Any:
+    """Default factory of a [motor] field: the schema's default, broadcast to every joint."""
+    return lambda: frozen(np.array(schema.key(path).default))
 
 
 @dataclass(frozen=True)
 class SeaParameters:
-    """Per-joint parameters of the reduced flexible-joint model (SPEC §1, §5, §8).
+    """Per-joint parameters of the reduced flexible-joint model (SPEC §1, §5, §8, §10).
 
-    All vectors have one entry per elastic joint, in the order of ``model.joints``.
+    All vectors have one entry per elastic joint, in the order of ``model.joints``. The keys
+    of the parameter file, their defaults and meanings are in :mod:`sea_pin.dynamics.schema`.
 
     Attributes:
         stiffness: Spring stiffness K [Nm/rad], positive.
         damping: Spring damping D [Nms/rad], non-negative (0 makes the filter algebraic).
         motor_inertia: Motor inertia B on the link side [kg m^2] (rotor inertia x gear^2), positive.
-        gear_ratio: Gear ratio [-]; only used to report rotor-side quantities.
-        deflection_limit: Admissible spring deflection |theta - q| [rad].
-        torque_limit: Admissible motor torque |tau_m| [Nm] (link side).
+        gear_ratio: Gear ratio G [-]; rotor-side quantities and the motor current.
+        deflection_limit: Admissible spring deflection |theta - q| [rad] (inf = none).
+        torque_limit: Admissible motor torque |tau_m| [Nm] (link side; inf = none).
         kp: Motor PD stiffness K_P [Nm/rad].
         kd: Motor PD damping K_D [Nms/rad]; ``None`` means critically damped, 2 sqrt(K_P B).
         rate_hz: Controller sample rate [Hz] (zero-order hold).
-        q_star: Rest configuration q* [rad] about which the robot oscillates.
+        q_star: Rest configuration q* [rad] about which the robot oscillates (default 0).
         joint_names: Names of the elastic joints (informational).
         stiffness_range: Optional (low, high) stiffness design range [Nm/rad].
+        joint_range: Admissible joint ranges [rad], shape (n, 2), rows (lo, hi) with lo < hi and
+            -inf/inf for unbounded; ``None`` = the URDF's (see :attr:`SeaRobot.joint_range`).
+        torque_constant: Motor torque constant k_t [Nm/A] (motor side), positive; default
+            0.0404 (maxon EC 45 flat 70 W, 24 V; an assumption).
+        winding_resistance: Winding resistance R [Ohm], positive; default 0.573 (same motor).
+        gearbox_efficiency: Gearbox efficiency eta [-] in (0, 1]; default 0.8 (harmonic drive).
     """
 
     stiffness: FloatArray
@@ -47,42 +74,23 @@ class SeaParameters:
     q_star: FloatArray | None = None
     joint_names: tuple[str, ...] = ()
     stiffness_range: tuple[float, float] | None = None
+    joint_range: FloatArray | None = None
+    torque_constant: FloatArray = field(default_factory=_motor_default("motor.torque_constant"))
+    winding_resistance: FloatArray = field(default_factory=_motor_default("motor.winding_resistance"))
+    gearbox_efficiency: FloatArray = field(default_factory=_motor_default("motor.gearbox_efficiency"))
     _n: int = field(default=0, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = int(np.size(self.stiffness))
         set_ = object.__setattr__
         set_(self, "_n", n)
-        set_(self, "stiffness", as_positive_vector(self.stiffness, n, "stiffness", unit="Nm/rad"))
-        set_(
-            self,
-            "damping",
-            as_positive_vector(self.damping, n, "damping", allow_zero=True, unit="Nms/rad"),
-        )
-        set_(
-            self,
-            "motor_inertia",
-            as_positive_vector(self.motor_inertia, n, "motor_inertia", unit="kg m^2"),
-        )
-        set_(self, "gear_ratio", as_positive_vector(self.gear_ratio, n, "gear_ratio"))
-        set_(
-            self,
-            "deflection_limit",
-            as_positive_vector(self.deflection_limit, n, "deflection_limit", allow_inf=True, unit="rad"),
-        )
-        set_(
-            self,
-            "torque_limit",
-            as_positive_vector(self.torque_limit, n, "torque_limit", allow_inf=True),
-        )
-        set_(self, "kp", as_positive_vector(self.kp, n, "kp", unit="Nm/rad"))
+        for name, path in _CHECKED.items():
+            set_(self, name, schema.key(path).vector(getattr(self, name), n))
         if self.kd is None:
             kd = 2.0 * np.sqrt(self.kp * self.motor_inertia)
         else:
-            kd = as_positive_vector(self.kd, n, "kd", allow_zero=True, unit="Nms/rad")
-        kd = np.array(kd, dtype=float)
-        kd.setflags(write=False)
-        set_(self, "kd", kd)
+            kd = schema.key("controller.kd").vector(self.kd, n)
+        set_(self, "kd", frozen(kd))
         rate = float(self.rate_hz)
         if not np.isfinite(rate) or rate <= 0:
             raise ParameterError(f"rate_hz={self.rate_hz!r} must be a positive number of Hz")
@@ -102,6 +110,8 @@ class SeaParameters:
                     f"stiffness_range={self.stiffness_range!r} must be (low, high) with 0 < low < high"
                 )
             set_(self, "stiffness_range", (lo, hi))
+        if self.joint_range is not None:
+            set_(self, "joint_range", as_joint_range(self.joint_range, n))
 
     @property
     def n(self) -> int:
@@ -124,12 +134,11 @@ class SeaParameters:
 
         Changing ``kp`` or ``motor_inertia`` keeps K_D critically damped if it was.
         """
-        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        fields = [f.name for f in dataclasses.fields(self) if not f.name.startswith("_")]
+        unknown = set(changes) - set(fields)
         if unknown:
-            raise ParameterError(
-                f"unknown SEA parameter(s) {sorted(unknown)}; known: "
-                f"{sorted(f.name for f in dataclasses.fields(self) if not f.name.startswith('_'))}"
-            )
+            hints = "; ".join(f"'{k}'{did_you_mean(k, fields)}" for k in sorted(unknown))
+            raise ParameterError(f"unknown SEA parameter(s) {hints}; known: {sorted(fields)}")
         if "kd" not in changes and self.kd_is_critical:
             changes["kd"] = None
         return dataclasses.replace(self, **changes)
@@ -139,7 +148,11 @@ class SeaParameters:
         return self.replace(stiffness=as_vector(stiffness, self.n, "stiffness"))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-python representation (for ``summary.json`` and experiment files)."""
+        """Plain-python representation (for ``summary.json`` and experiment files).
+
+        ``joint_range`` is ``None`` when not set, else a list of ``[lo, hi]`` pairs with
+        ``None`` for an unbounded side.
+        """
         assert self.kd is not None and self.q_star is not None
         return {
             "stiffness": self.stiffness.tolist(),
@@ -155,6 +168,12 @@ class SeaParameters:
             "q_star": self.q_star.tolist(),
             "joint_names": list(self.joint_names),
             "stiffness_range": list(self.stiffness_range) if self.stiffness_range else None,
+            "joint_range": None
+            if self.joint_range is None
+            else [[float(x) if np.isfinite(x) else None for x in row] for row in self.joint_range],
+            "torque_constant": self.torque_constant.tolist(),
+            "winding_resistance": self.winding_resistance.tolist(),
+            "gearbox_efficiency": self.gearbox_efficiency.tolist(),
         }
 
     @classmethod
@@ -162,75 +181,183 @@ class SeaParameters:
         cls,
         data: Mapping[str, Any],
         *,
-        joint_names: tuple[str, ...] | None = None,
+        joint_names: Sequence[str] | None = None,
         source: str = "parameters",
+        defaults: Mapping[str, Any] | None = None,
     ) -> SeaParameters:
-        """Build from the ``[sea]``, ``[controller]`` and ``[rest]`` tables of a parameter file.
+        """Build from the ``[sea]``, ``[controller]``, ``[rest]`` and ``[motor]`` tables of a file.
 
-        Scalars are broadcast to every joint (uniform defaults); a ``[sea.per_joint.NAME]``
-        table overrides single joints by name, which needs ``joint_names``.
+        The file is first checked against :mod:`~sea_pin.dynamics.schema` (unknown tables and
+        keys are errors). Scalars are broadcast to every joint; a ``[sea.per_joint.NAME]`` table
+        overrides single joints by name. Absent keys take ``defaults`` (if given there), else
+        the schema's default.
+
+        Args:
+            data: The parsed parameter file.
+            joint_names: The robot's elastic joints, in model order (``[sea] joints`` must match
+                them); without it, ``[sea] joints`` or the length of ``stiffness`` gives n.
+            source: Name of the file, for messages.
+            defaults: Per-key defaults that depend on the robot, e.g. the loader's URDF
+                ``joint_range``, shape (n, 2). Without one, joints not overridden in a
+                ``[sea.per_joint.NAME]`` ``joint_range`` are unbounded.
+
+        Raises:
+            ParameterError: Unknown keys, wrong types, missing required keys, joint names that
+                do not match the robot.
+            DimensionError: A per-joint list of the wrong length.
         """
-        sea = dict(data.get("sea", {}))
-        ctrl = dict(data.get("controller", {}))
-        rest = dict(data.get("rest", {}))
-        if "stiffness" not in sea:
-            raise ParameterError(f"{source}: [sea] table needs 'stiffness' (one value per joint)")
-        n = len(joint_names) if joint_names is not None else int(np.size(sea["stiffness"]))
-        per_joint = sea.pop("per_joint", {})
-        names = tuple(sea.pop("joints", ())) or tuple(joint_names or ())
-        for key in (
-            "stiffness",
-            "damping",
-            "motor_inertia",
-            "gear_ratio",
-            "deflection_limit",
-            "torque_limit",
-        ):
-            if key in sea and np.ndim(sea[key]) == 0:
-                sea[key] = [sea[key]] * n
-        for key in ("kp", "kd"):
-            if key in ctrl and not isinstance(ctrl[key], str) and np.ndim(ctrl[key]) == 0:
-                ctrl[key] = [ctrl[key]] * n
+        schema.validate(data, source)
+        tables = {t: dict(data.get(t, {})) for t in schema.file_tables()}
+        per_joint = tables["sea"].pop("per_joint", {})
+        declared = tables["sea"].pop("joints", None)
+        if joint_names is not None:
+            names = tuple(joint_names)
+            if declared is not None:
+                check_declared_joints(declared, names, source)
+        elif declared is not None:
+            names = tuple(declared)
+        else:
+            stiffness = tables["sea"].get("stiffness")
+            if not isinstance(stiffness, list):
+                raise ParameterError(
+                    f"{source}: the number of joints is unknown: give [sea] joints = [...] or "
+                    "stiffness as a list with one value per joint"
+                )
+            names = ()
+        n = len(names) if names else len(tables["sea"]["stiffness"])
+        values = _per_joint_values(tables, names, n, source, defaults or {})
         for joint, overrides in per_joint.items():
             if joint not in names:
                 raise ParameterError(
-                    f"{source}: [sea.per_joint.{joint}] names no joint of the robot; joints: {list(names)}"
+                    f"{source}: [sea.per_joint.{joint}] names no joint of the robot"
+                    f"{did_you_mean(joint, names)}; joints: {list(names)}"
                 )
             i = names.index(joint)
-            for key, value in overrides.items():
-                table = ctrl if key in ("kp", "kd") else sea
-                if key not in table:
-                    raise ParameterError(
-                        f"{source}: [sea.per_joint.{joint}] sets '{key}' but no default for it "
-                        "is given in [sea] / [controller]"
-                    )
-                table[key] = list(table[key])
-                table[key][i] = value
+            for name, value in overrides.items():
+                if name == "kd" and values["kd"] == "critical":
+                    kp, b = np.asarray(values["kp"], float), np.asarray(values["motor_inertia"], float)
+                    values["kd"] = (2.0 * np.sqrt(kp * b)).tolist()
+                if values[name] is None:  # joint_range without a base: the others are unbounded
+                    values[name] = [[-np.inf, np.inf]] * n
+                values[name] = list(values[name])
+                values[name][i] = value
+        sr = tables["sea"].get("stiffness_range")
+        try:
+            return cls(
+                stiffness=values["stiffness"],
+                damping=values["damping"],
+                motor_inertia=values["motor_inertia"],
+                gear_ratio=values["gear_ratio"],
+                deflection_limit=values["deflection_limit"],
+                torque_limit=values["torque_limit"],
+                kp=values["kp"],
+                kd=None if values["kd"] == "critical" else values["kd"],
+                rate_hz=tables["controller"].get("rate_hz", schema.key("controller.rate_hz").default),
+                q_star=values["q_star"],
+                joint_names=names,
+                stiffness_range=tuple(sr) if sr is not None else None,
+                joint_range=values["joint_range"],
+                torque_constant=values["torque_constant"],
+                winding_resistance=values["winding_resistance"],
+                gearbox_efficiency=values["gearbox_efficiency"],
+            )
+        except (ParameterError, DimensionError) as exc:
+            raise type(exc)(f"{source}: {exc}") from None
 
-        def get(table: dict[str, Any], key: str, default: Any) -> Any:
-            value = table.pop(key, default)
-            if value is None:
-                raise ParameterError(f"{source}: missing '{key}' (one value per joint)")
-            return value
 
-        kd = ctrl.pop("kd", "critical")
-        sr = sea.pop("stiffness_range", None)
-        params = cls(
-            stiffness=get(sea, "stiffness", None),
-            damping=get(sea, "damping", 0.0),
-            motor_inertia=get(sea, "motor_inertia", None),
-            gear_ratio=get(sea, "gear_ratio", 1.0),
-            deflection_limit=get(sea, "deflection_limit", np.inf * np.ones(n)),
-            torque_limit=get(sea, "torque_limit", np.inf * np.ones(n)),
-            kp=get(ctrl, "kp", 1000.0),
-            kd=None if kd == "critical" else kd,
-            rate_hz=get(ctrl, "rate_hz", 1000.0),
-            q_star=rest.pop("q_star", None),
-            joint_names=names,
-            stiffness_range=tuple(sr) if sr is not None else None,
+def _per_joint_values(
+    tables: Mapping[str, Mapping[str, Any]],
+    names: tuple[str, ...],
+    n: int,
+    source: str,
+    defaults: Mapping[str, Any],
+) -> dict[str, Any]:
+    """Every per-joint key's value: from its table, else ``defaults``, else the schema; broadcast."""
+    joints = f"the robot has {n} joints {list(names)}" if names else f"there are {n} joints"
+    values: dict[str, Any] = {}
+    for k in schema.PER_JOINT_KEYS.values():
+        given = tables[k.table].get(k.name)
+        value = given if given is not None else defaults.get(k.name, k.default)
+        if value is None and k.required:
+            raise ParameterError(
+                f"{source}: [{k.table}] needs '{k.name}' [{k.unit}]: {k.meaning} Give a number for "
+                "every joint or a list with one value per joint"
+            )
+        if given is not None and isinstance(value, list):
+            length = len(value) if k.kind != "per-joint-range" or isinstance(value[0], list) else None
+            if length is not None and length != n:
+                raise ParameterError(
+                    f"{source}: [{k.table}] {k.name} has {length} values but {joints}; give one "
+                    "value per joint in that order or a single value for all, or remove joints "
+                    "from the model with locked_joints = { NAME = position }"
+                )
+        if value is None or isinstance(value, str):
+            values[k.name] = value
+        elif k.kind == "per-joint-range":
+            arr = np.asarray(value, dtype=float)
+            values[k.name] = (np.tile(arr, (n, 1)) if arr.shape == (2,) else arr).tolist()
+        elif np.ndim(value) == 0:
+            values[k.name] = [float(value)] * n
+        else:
+            values[k.name] = list(value)
+    return values
+
+
+def check_declared_joints(declared: Sequence[str], names: Sequence[str], source: str) -> None:
+    """Raise unless ``[sea] joints`` lists exactly the robot's joints, in model order.
+
+    The message names the missing and the unknown joints and points at ``locked_joints``.
+    """
+    declared, names = list(declared), list(names)
+    if declared == names:
+        return
+    missing = [j for j in names if j not in declared]
+    extra = [j for j in declared if j not in names]
+    if not missing and not extra:
+        raise ParameterError(
+            f"{source}: [sea] joints {declared} lists the robot's joints in another order; "
+            f"write them in model order {names} (per-joint values follow that order)"
         )
-        leftovers = {f"sea.{k}" for k in sea} | {f"controller.{k}" for k in ctrl}
-        leftovers |= {f"rest.{k}" for k in rest}
-        if leftovers:
-            raise ParameterError(f"{source}: unknown key(s) {sorted(leftovers)}")
-        return params
+    parts = []
+    if missing:
+        parts.append(f"misses {missing}")
+    if extra:
+        parts.append(
+            "names " + ", ".join(f"'{j}'{did_you_mean(j, names)}" for j in extra)
+            + ", which the robot does not have"
+        )
+    lock = f"locked_joints = {{ {missing[0]} = 0.0 }}" if missing else "locked_joints"
+    raise ParameterError(
+        f"{source}: [sea] joints lists {len(declared)} joints but the robot has {len(names)} "
+        f"{names}: it {' and '.join(parts)}. Every joint left in the model is elastic: list it "
+        f"(with one value per joint in every per-joint key), or remove it from the model with {lock} "
+        "at the top of the parameter file"
+    )
+
+
+def as_joint_range(value: ArrayLike, n: int, name: str = "joint_range") -> FloatArray:
+    """Joint ranges [rad] as a read-only (n, 2) array; one (lo, hi) pair is used for every joint.
+
+    Raises:
+        DimensionError: Neither shape (2,) nor (n, 2).
+        ParameterError: NaN entries, or a row with lo >= hi.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name}={value!r} is not numeric; expected [lo, hi] pairs [rad]") from exc
+    if arr.shape == (2,):
+        arr = np.tile(arr, (n, 1))
+    if arr.shape != (n, 2):
+        raise DimensionError(
+            f"{name} has shape {arr.shape}, expected ({n}, 2): one [lo, hi] pair [rad] per joint, "
+            "or a single pair for all"
+        )
+    bad = np.isnan(arr).any(axis=1) | ~(arr[:, 0] < arr[:, 1])
+    if np.any(bad):
+        raise ParameterError(
+            f"{name}={arr.tolist()}: rows {np.flatnonzero(bad).tolist()} must be [lo, hi] with "
+            "lo < hi [rad] (-inf/inf for an unbounded side); fix the parameter file"
+        )
+    arr.setflags(write=False)
+    return arr
