@@ -25,7 +25,8 @@ from .._validation import FloatArray, as_vector
 from ..errors import DimensionError, RobotModelError
 from .parameters import SeaParameters
 
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+#: Pinocchio joint types the flexible-joint model accepts (with nq == nv == 1).
+REVOLUTE_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 
 
 def check_supported_joints(model: pin.Model) -> None:
@@ -33,7 +34,7 @@ def check_supported_joints(model: pin.Model) -> None:
     bad = []
     for jid in range(1, model.njoints):
         joint = model.joints[jid]
-        if joint.shortname() not in _REVOLUTE or joint.nq != 1 or joint.nv != 1:
+        if joint.shortname() not in REVOLUTE_JOINTS or joint.nq != 1 or joint.nv != 1:
             bad.append(f"'{model.names[jid]}' ({joint.shortname()}, nq={joint.nq}, nv={joint.nv})")
     if bad:
         raise RobotModelError(
@@ -42,6 +43,46 @@ def check_supported_joints(model: pin.Model) -> None:
             + ". Lock them with `locked_joints` in the parameter file (prismatic joints, "
             "grippers) or load the robot without a free-flyer root joint."
         )
+
+
+#: |limit| at or above this is Pinocchio's "no limit" (it fills missing limits with +-max double).
+_NO_LIMIT = 1e300
+
+
+def urdf_joint_range(model: pin.Model) -> tuple[FloatArray, dict[str, str]]:
+    """Honest joint ranges [rad] of a model's 1-DoF joints, shape (nv, 2), and notes on them.
+
+    A URDF gives revolute limits in ``<limit lower upper>``; some robots give none, or
+    ``lower == upper`` (example-robot-data's ``double_pendulum``: 0/0), which would make every
+    configuration but one "out of range". Such joints, and limits that are non-finite or
+    inverted, are unlimited: (-inf, inf), with a note saying so.
+
+    Args:
+        model: Pinocchio model whose joints all have ``nq == nv == 1``.
+
+    Returns:
+        (ranges, notes): rows (lo, hi) in configuration order; joint name -> note, for each
+        joint made unlimited.
+    """
+    lo = np.array(model.lowerPositionLimit, dtype=float)
+    hi = np.array(model.upperPositionLimit, dtype=float)
+    names = list(model.names)[1:]
+    notes = {}
+    for i in range(model.nq):
+        if not (np.isfinite(lo[i]) and np.isfinite(hi[i])) or max(abs(lo[i]), abs(hi[i])) >= _NO_LIMIT:
+            why = "gives no limit"
+        elif lo[i] >= hi[i]:
+            why = f"gives lower = {lo[i]:g}, upper = {hi[i]:g} (no range)"
+        else:
+            continue
+        lo[i], hi[i] = -np.inf, np.inf
+        notes[names[i]] = (
+            f"joint '{names[i]}': the URDF {why}; treated as unlimited (bound it with "
+            f"[sea.per_joint.{names[i]}] joint_range = [lo, hi])"
+        )
+    out = np.stack((lo, hi), axis=1)
+    out.setflags(write=False)
+    return out, notes
 
 
 class SeaRobot:
@@ -55,6 +96,7 @@ class SeaRobot:
         visual_model: Optional Pinocchio visual geometry model (for the viewer).
         collision_model: Optional collision geometry model.
         package_dirs: Mesh search paths used to build the geometry models.
+        notes: What the loader adjusted or assumed (e.g. URDF limits treated as unlimited).
 
     Raises:
         RobotModelError: Unsupported joints, or a mass matrix that is not positive definite
@@ -72,6 +114,7 @@ class SeaRobot:
         visual_model: pin.GeometryModel | None = None,
         collision_model: pin.GeometryModel | None = None,
         package_dirs: tuple[str, ...] = (),
+        notes: tuple[str, ...] = (),
     ) -> None:
         check_supported_joints(model)
         if params.n != model.nv:
@@ -92,6 +135,7 @@ class SeaRobot:
         self.visual_model = visual_model
         self.collision_model = collision_model
         self.package_dirs = package_dirs
+        self.notes = tuple(notes)
         self._check_mass_matrix(self.q_star)
 
     # ------------------------------------------------------------------ basics
@@ -112,6 +156,17 @@ class SeaRobot:
         return list(self.model.names)[1:]
 
     @property
+    def joint_range(self) -> FloatArray:
+        """Admissible joint ranges [rad], shape (n, 2), rows (lo, hi); -inf/inf = unbounded.
+
+        The parameter file's ``joint_range`` where given, else the URDF limits, with joints
+        whose URDF gives no range (none, or lower == upper) unlimited (:func:`urdf_joint_range`).
+        """
+        if self.params.joint_range is not None:
+            return self.params.joint_range
+        return urdf_joint_range(self.model)[0]
+
+    @property
     def has_gravity(self) -> bool:
         """Whether gravity produces joint torques anywhere (checked at q* and two other points)."""
         rng = np.random.default_rng(0)
@@ -130,6 +185,7 @@ class SeaRobot:
             visual_model=self.visual_model,
             collision_model=self.collision_model,
             package_dirs=self.package_dirs,
+            notes=self.notes,
         )
 
     def with_stiffness(self, stiffness: ArrayLike) -> SeaRobot:
