@@ -1,4 +1,4 @@
-"""Command-line interface: ``sea-pin simulate | modes | sweep | reproduce | view | design``.
+"""Command-line interface: ``sea-pin simulate | modes | sweep | reproduce | view | design | init-params``.
 
 One module per sub-command, each with ``add_arguments(parser)`` and ``run(args) -> exit code``.
 Bad input ends with a one-line ``sea-pin: error: ...`` message and exit code 2 (3 for a
@@ -23,6 +23,7 @@ COMMANDS = {
     "reproduce": ("reproduce", "reproduce the paper's Fig. 4-7 studies and write a report"),
     "view": ("view", "meshcat view of a run, exported to a standalone HTML page"),
     "design": ("design", "stiffness design for n joints: K*, nearest diagonal, optimiser"),
+    "init-params": ("init_params", "write a complete, commented parameter file for any robot"),
 }
 
 
