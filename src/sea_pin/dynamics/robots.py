@@ -251,11 +251,17 @@ def lock_joints(model: pin.Model, visual: Any, collision: Any, locked: Mapping[s
         joint = model.joints[jid]
         q_ref[joint.idx_q : joint.idx_q + joint.nq] = values
     geoms = [g for g in (visual, collision) if g is not None]
-    if geoms:
-        reduced, reduced_geoms = pin.buildReducedModel(model, geoms, ids, q_ref)
-        out = list(reduced_geoms) + [None] * (2 - len(reduced_geoms))
-        return reduced, out[0], out[1]
-    return pin.buildReducedModel(model, ids, q_ref), None, None
+    try:
+        if geoms:
+            reduced, reduced_geoms = pin.buildReducedModel(model, geoms, ids, q_ref)
+            out = list(reduced_geoms) + [None] * (2 - len(reduced_geoms))
+            return reduced, out[0], out[1]
+        return pin.buildReducedModel(model, ids, q_ref), None, None
+    except (ValueError, RuntimeError) as exc:
+        raise RobotModelError(
+            f"Pinocchio could not remove the locked_joints {list(locked)} from the model: {exc}. "
+            "Lock fewer joints, or fix the URDF (e.g. a joint and a link with the same name)"
+        ) from exc
 
 
 def load_robot(

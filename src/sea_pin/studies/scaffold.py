@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -169,14 +170,14 @@ def scaffold_parameters(
         RobotModelError: No revolute joint to make elastic.
         ParameterError: Bad option values, or gravity too strong for the target frequency.
     """
-    for label, value, low in (
-        ("frequency", frequency, 0.0),
-        ("damping_ratio", damping_ratio, -1e-300),
-        ("inertia_ratio", inertia_ratio, 0.0),
-        ("loop_margin", loop_margin, 1.0),
+    for label, value, ok, expected in (
+        ("frequency", frequency, frequency > 0, "> 0 Hz"),
+        ("damping_ratio", damping_ratio, damping_ratio >= 0, ">= 0"),
+        ("inertia_ratio", inertia_ratio, inertia_ratio > 0, "> 0"),
+        ("loop_margin", loop_margin, loop_margin > 1, "> 1 (motor loops faster than the links)"),
     ):
-        if not (math.isfinite(value) and value > low):
-            raise ParameterError(f"{label}={value!r} must be a finite number > {low:g}")
+        if not (math.isfinite(value) and ok):
+            raise ParameterError(f"{label}={value!r}: expected a finite number {expected}; fix the option")
     name, spec = _source(robot)
     desc = load_description(spec, Path.cwd())
     model = desc.model
@@ -610,86 +611,70 @@ class _Writer:
         self.lines.append("")
 
     def key(self, k: schema.Key) -> None:
-        value, proposal = self.value(k)
+        value, active, proposal = self.value(k)
         self.lines += k.comment_lines()
         wrapped = _wrap(proposal, 86) if proposal else []
         self.lines += [("# proposed: " if i == 0 else "#           ") + w for i, w in enumerate(wrapped)]
-        if k.kind == "overrides":
-            j = self.sc.joints[-1]
-            self.lines += [f"# [sea.per_joint.{j}]", f"# damping = {_num(self.sc.damping[-1])}"]
-        elif value is None:
-            self.lines.append(f"# {k.name} = {self.example(k)}")
-        else:
-            self.lines.append(f"{k.name} = {value}")
+        text = value if k.kind == "overrides" else f"{k.name} = {value}"
+        self.lines += [line if active else f"# {line}" for line in text.split("\n")]
 
-    def example(self, k: schema.Key) -> str:
-        sc = self.sc
-        if k.name == "urdf":
-            return '"path/to/robot.urdf"'
-        if k.name == "example_robot_data":
-            return _str(sc.name)
-        if k.name == "stiffness_range":
-            return _vec(_round(np.array([0.5 * sc.stiffness.min(), 2.0 * sc.stiffness.max()])))
-        return ""
-
-    def value(self, k: schema.Key) -> tuple[str | None, str]:
-        """(TOML value or None for a commented-out key, proposal note)."""
+    def value(self, k: schema.Key) -> tuple[str, bool, str]:
+        """(TOML value, whether the key is written active or as a commented-out example, proposal)."""
         sc = self.sc
         match k.path:
             case "name":
-                return _str(sc.name), ""
+                return _str(sc.name), True, ""
             case "urdf":
                 path = sc.source.get("urdf")
-                if path is None:
-                    return None, ""
-                if self.out is not None:
-                    path = os.path.relpath(path, self.out.resolve().parent)
-                return _str(path), ""
+                if path is not None and self.out is not None:
+                    relative = os.path.relpath(path, self.out.resolve().parent)
+                    path = path if relative.startswith("..") else relative  # relative only below the file
+                return _str(path or "path/to/robot.urdf"), path is not None, ""
             case "example_robot_data":
                 erd = sc.source.get("example_robot_data")
-                return (None if erd is None else _str(erd)), ""
+                return _str(erd or "NAME"), erd is not None, ""
             case "locked_joints":
                 items = ", ".join(
                     f"{j} = {_num(v) if isinstance(v, float) else _vec(v)}"
                     for j, v in sc.locked_joints.items()
                 )
-                return "{ " + items + " }" if items else "{}", ""
+                return ("{ " + items + " }" if items else "{}"), True, ""
             case "sea.joints":
                 line = "[" + ", ".join(_str(j) for j in sc.joints) + "]"
                 names = "".join(f"    {_str(j)},\n" for j in sc.joints)
-                return (line if len(line) <= 90 else "[\n" + names + "]"), ""
+                return (line if len(line) <= 90 else "[\n" + names + "]"), True, ""
             case "sea.stiffness":
-                return _per_joint(sc.stiffness, sc.joints), f"one-mode design at {sc.frequency:g} Hz"
+                return _per_joint(sc.stiffness, sc.joints), True, f"one-mode design at {sc.frequency:g} Hz"
             case "sea.damping":
-                return _per_joint(sc.damping, sc.joints), f"zeta = {sc.damping_ratio:g} per joint alone"
+                return _per_joint(sc.damping, sc.joints), True, f"zeta = {sc.damping_ratio:g} per joint alone"
             case "sea.motor_inertia":
-                return _per_joint(sc.motor_inertia, sc.joints), f"{sc.inertia_ratio:g} M_ii(q*)"
+                return _per_joint(sc.motor_inertia, sc.joints), True, f"{sc.inertia_ratio:g} M_ii(q*)"
             case "sea.gear_ratio":
-                return _num(GEAR_RATIO), "assumed, a harmonic drive's ratio"
+                return _num(GEAR_RATIO), True, "assumed, a harmonic drive's ratio"
             case "sea.deflection_limit":
-                return _num(math.inf), "unknown from a URDF: give your springs' limit"
+                return _num(math.inf), True, "unknown from a URDF: give your springs' limit"
             case "sea.torque_limit":
-                return _per_joint(sc.torque_limit, sc.joints), "the URDF effort limits"
+                return _per_joint(sc.torque_limit, sc.joints), True, "the URDF effort limits"
             case "sea.joint_range":
                 rows = [f"    {_vec(r)},  # {j}" for r, j in zip(sc.joint_range, sc.joints, strict=True)]
-                return "[\n" + "\n".join(rows) + "\n]", "the URDF limits (inf = unlimited)"
+                return "[\n" + "\n".join(rows) + "\n]", True, "the URDF limits (inf = unlimited)"
             case "sea.stiffness_range":
-                return None, ""
+                k_range = _round(np.array([0.5 * sc.stiffness.min(), 2.0 * sc.stiffness.max()]))
+                return _vec(k_range), False, "e.g. half the softest to twice the stiffest spring"
             case "sea.per_joint":
-                return None, ""
+                j = sc.joints[-1]
+                return f"[sea.per_joint.{j}]\ndamping = {_num(sc.damping[-1])}", False, "e.g."
             case "controller.kp":
-                return _per_joint(sc.kp, sc.joints), f"B ({sc.loop_margin:g} omega_max)^2"
+                return _per_joint(sc.kp, sc.joints), True, f"B ({sc.loop_margin:g} omega_max)^2"
             case "controller.kd":
-                return '"critical"', ""
+                return '"critical"', True, ""
             case "controller.rate_hz":
-                return _num(sc.rate_hz), ""
+                return _num(sc.rate_hz), True, f"{RATE_HZ:g} Hz, or {RATE_PER_LOOP:g} samples per motor loop"
             case "rest.q_star":
-                return _per_joint(sc.q_star, sc.joints), sc.rest_rule
+                return _per_joint(sc.q_star, sc.joints), True, sc.rest_rule
             case _:  # [motor]: the schema's assumed defaults, written out
-                return _num(k.default), "the schema default (an assumption)"
+                return _num(k.default), True, "the schema default (an assumption)"
 
 
 def _wrap(text: str, width: int = 96) -> list[str]:
-    import textwrap
-
     return textwrap.wrap(text, width) or [""]
