@@ -141,8 +141,6 @@ class Key:
         return arr
 
 
-_SEA_JOINT = "a number (every joint) or one per joint"
-
 #: Every key of a parameter file, table by table, in the order ``init-params`` writes them.
 KEYS: tuple[Key, ...] = (
     Key("", "name", "string", "", None, "the file name without .toml",
@@ -161,7 +159,7 @@ KEYS: tuple[Key, ...] = (
         "Names of the elastic joints in model order; a check: it must list exactly the joints "
         "left after locked_joints."),
     Key("sea", "stiffness", "per-joint", "Nm/rad", None, "required",
-        f"Spring stiffness K of each SEA (paper eq. 15), {_SEA_JOINT}.", "positive", required=True),
+        "Spring stiffness K of each SEA (paper eq. 15).", "positive", required=True),
     Key("sea", "damping", "per-joint", "Nms/rad", 0.0, "0 (undamped springs)",
         "Spring damping D (eq. 15); 0 makes the motor filter algebraic.", "non-negative"),
     Key("sea", "motor_inertia", "per-joint", "kg m^2", None, "required",
