@@ -4,13 +4,23 @@ Every exception derives from :class:`SeaPinError` and, where it fits, from the
 matching built-in exception, so ``except ValueError`` keeps working for users
 who do not know about sea_pin. Messages name the bad value, what was expected
 and how to fix it.
+
+Each class carries the exit code the ``sea-pin`` command ends with when it is
+raised (:attr:`SeaPinError.exit_code`): 2 for bad input, 3 for a simulation that
+diverged, so the command line maps errors to codes with one rule.
 """
 
 from __future__ import annotations
 
 
 class SeaPinError(Exception):
-    """Root of all sea_pin errors."""
+    """Root of all sea_pin errors.
+
+    Attributes:
+        exit_code: Exit code of the ``sea-pin`` command that ends with this error.
+    """
+
+    exit_code = 2
 
 
 class DimensionError(SeaPinError, ValueError):
@@ -33,6 +43,18 @@ class ConfigurationError(SeaPinError, ValueError):
     """An experiment or schedule is inconsistent."""
 
 
+class OutputExistsError(SeaPinError, FileExistsError):
+    """An output folder or file exists and may not be replaced."""
+
+
+class MissingDependencyError(SeaPinError, ImportError):
+    """An optional part of sea_pin needs a package that is not installed.
+
+    The message names the module and the command that installs it
+    (``pip install 'sea_pin[extra]'``).
+    """
+
+
 class DivergenceError(SeaPinError, ArithmeticError):
     """A simulation produced a non-finite or exploding state.
 
@@ -41,7 +63,23 @@ class DivergenceError(SeaPinError, ArithmeticError):
         state: The offending state vector (may contain NaN).
     """
 
+    exit_code = 3
+
     def __init__(self, message: str, time: float, state: object) -> None:
         super().__init__(message)
         self.time = time
         self.state = state
+
+
+class GeneratorDivergenceError(DivergenceError, ConfigurationError):
+    """The trajectory generator's desired motion (eq. 16) grew without bound.
+
+    Raised when some ``|q_d - q*|`` or ``|dq_d|`` reaches the divergence bound, e.g.
+    for a strongly negative ``xi`` with an amplitude target the motion never settles
+    at. It is a :class:`DivergenceError` (exit code 3, like a plant divergence) and,
+    because the fix is a different schedule, also a :class:`ConfigurationError`.
+
+    Attributes:
+        time: Time [s] of the generator step that reached the bound.
+        state: The desired link position q_d [rad] at that step, shape (n,).
+    """

@@ -10,6 +10,7 @@ from ..errors import SeaPinError
 
 
 def floats(name: str) -> Any:
+    """An argparse ``type`` reading ``"1,2.5,3"``, whose errors name the flag ``name``."""
     def parse(text: str) -> list[float]:
         try:
             return parse_float_list(text, name)
@@ -19,11 +20,18 @@ def floats(name: str) -> Any:
     return parse
 
 
-def add_robot_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", help="bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path")
+def add_robot_arguments(
+    p: argparse.ArgumentParser, *, default_robot: str = "the experiment file's robot, else paper-sim"
+) -> None:
+    """The ``--robot`` and ``--stiffness`` options; ``default_robot`` words ``--robot``'s default."""
+    p.add_argument(
+        "--robot",
+        help=f"bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path "
+        f"(default: {default_robot})",
+    )
     p.add_argument(
         "--stiffness",
         type=floats("--stiffness"),
         metavar="K1,K2,...",
-        help="spring stiffness per joint [Nm/rad]",
+        help="spring stiffness per joint [Nm/rad] (default: the robot's parameter file)",
     )

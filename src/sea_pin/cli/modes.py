@@ -13,7 +13,7 @@ from ._common import add_robot_arguments
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin modes``."""
-    add_robot_arguments(p)
+    add_robot_arguments(p, default_robot="paper-sim")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 

@@ -13,11 +13,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="experiment file (run first) or a result folder (trajectory.npz, "
                              "summary.json)")
     parser.add_argument("--html", metavar="OUT.html",
-                        help="write one standalone page (plays offline); without it the run is "
-                             "played in a live viewer on 127.0.0.1")
+                        help="write one standalone page (plays offline) (default: play the run "
+                             "in a live viewer on 127.0.0.1)")
     parser.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
     parser.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
-    parser.add_argument("--robot", help="draw on this robot instead of the recorded one")
+    parser.add_argument("--robot",
+                        help="draw on this robot instead of the recorded one (default: the "
+                             "recorded robot)")
     parser.add_argument("--no-wait", action="store_true",
                         help="live view: start playing without waiting for a browser")
 
