@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +102,25 @@ def test_reproduce_json_is_what_reproduce_returns(quick):
         assert (out / name).stat().st_size > 1000, name
     saved = json.loads((out / "sweep" / "summary.json").read_text())
     assert saved["argmax"] == numbers["sweep"]["argmax"]
+
+
+def test_outputs_have_the_permissions_of_open(quick):
+    """report.md and reproduce.json were 0600 (written through mkstemp) before sea_pin._io."""
+    out, _ = quick
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("report.md", "reproduce.json", "fig7_hardware.png", "fig7_animation.html"):
+        assert stat.S_IMODE((out / name).stat().st_mode) == 0o666 & ~umask, name
+
+
+@pytest.mark.xfail(strict=True, reason="studies/sweep.py writes through studies.experiment.atomic_write "
+                                       "(mkstemp, 0600) until it imports sea_pin._io.atomic_write")
+def test_sweep_outputs_have_the_permissions_of_open(quick):
+    out, _ = quick
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("sweep/summary.json", "sweep/sweep.npz"):
+        assert stat.S_IMODE((out / name).stat().st_mode) == 0o666 & ~umask, name
 
 
 def test_fig7_animation_is_part_of_the_run(quick):

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
@@ -25,7 +26,7 @@ from ..studies.design import (
     one_mode_residual,
     optimise_stiffness,
 )
-from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment, atomic_write
+from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment
 
 
 # ------------------------------------------------------------------ CLI: sea-pin design
@@ -34,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", nargs="?", default=None,
                         help="experiment file (default: the robot's excite-sustain-stop run)")
     parser.add_argument("--robot", default=None,
-                        help="robot name or parameter file (overrides the experiment's)")
+                        help="robot name or parameter file, overriding the experiment's "
+                             "(default: the experiment's robot, else paper-sim)")
     parser.add_argument("--bounds", default=None,
                         help="stiffness bounds LO:HI for every joint, or LO:HI,LO:HI,... per "
                              "joint [Nm/rad] (default: the robot's stiffness_range, else "
@@ -45,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "start the search at the robot's stiffness)")
     parser.add_argument("--lambda0", type=float, default=None,
                         help="target eigenvalue of K* [1/s^2] (default: the robot's lambda0)")
-    parser.add_argument("--out", default=None, help="folder for design.json")
+    parser.add_argument("--out", default=None,
+                        help="folder for design.json (default: print only, write nothing)")
 
 
 def parse_bounds(text: str | None, robot: SeaRobot) -> FloatArray:

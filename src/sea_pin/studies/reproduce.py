@@ -32,6 +32,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
+from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import motor_loop_margin, shape_robot
@@ -42,7 +43,6 @@ from .experiment import (
     DEFAULT_AMPLITUDE,
     Experiment,
     ExperimentResult,
-    atomic_write,
     run_experiment,
 )
 
