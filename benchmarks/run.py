@@ -129,7 +129,7 @@ def main():
     ap.add_argument("--baseline-points", type=int, default=3)
     ap.add_argument("--only", choices=["w1", "w2"], default=None)
     args = ap.parse_args()
-    print(f"date {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, "
+    print(f"date {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
           f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
           f"load average {os.getloadavg()[0]:.2f}, OMP_WAIT_POLICY={os.environ['OMP_WAIT_POLICY']}")
     if args.only in (None, "w1"):

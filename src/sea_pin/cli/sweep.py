@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from .._optional import import_optional
 from ..dynamics.schedule import DampingSchedule
-from ..errors import ConfigurationError, ParameterError
+from ..errors import ParameterError
 from ..studies.experiment import Experiment
 from ..studies.sweep import ENGINES, balanced_batch_size, parse_grid, run_sweep
 
@@ -70,12 +71,8 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--workers={args.workers}: expected a positive integer")
         executor = cf.ProcessPoolExecutor(args.workers)
     elif args.scheduler is not None:
-        try:
-            from dask.distributed import Client
-        except ImportError as exc:
-            raise ConfigurationError("--scheduler needs dask.distributed: pip install "
-                                     "'sea_pin[dask]'") from exc
-        client = Client(args.scheduler)
+        distributed = import_optional("dask.distributed", "dask", feature="sweep --scheduler")
+        client = distributed.Client(args.scheduler)
         executor = client.get_executor()
     batch_size = args.batch_size
     if batch_size is None:

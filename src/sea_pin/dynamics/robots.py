@@ -14,13 +14,13 @@ A parameter file is TOML::
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import tomllib
 
 from ..errors import ParameterError, RobotFileError, RobotModelError
 from .model import SeaRobot, check_supported_joints
