@@ -29,9 +29,13 @@ def test_example_prints_what_the_readme_shows():
 def test_the_two_setup_commands():
     commands = [line.split("#")[0].strip() for line in _block("## Set up and run", "bash").splitlines()]
     commands = [c for c in commands if c]
-    assert commands == ["pip install -e . && sea-pin reproduce --out out/reproduce", "bash scripts/test.sh"]
+    venv, *two = commands
+    assert re.fullmatch(r"python3? -m venv (\S+) && (source|\.) \1/bin/activate", venv), venv
+    assert two == ["pip install -e . && sea-pin reproduce --out out/reproduce", "bash scripts/test.sh"]
+    assert f"/{venv.split()[3]}/" in (ROOT / ".gitignore").read_text().splitlines()
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "bash scripts/test.sh" in ci
+    assert all(f"\n{c}\n" in ci for c in two), "CI runs the README's commands as written"
+    assert re.search(r'^"\$\{PYTHON:-python3\}" -m venv ', ci, re.M) and "source " in ci
     assert "python -m pytest" in (ROOT / "scripts" / "test.sh").read_text()
 
 
