@@ -84,7 +84,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The argument parser; a sub-command's arguments are added only when it is selected."""
-    parser = _Parser(prog="sea-pin", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="sea-pin", description=__doc__.splitlines()[0].replace("``", ""))
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, (module_name, help_text) in COMMANDS.items():
