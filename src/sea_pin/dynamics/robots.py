@@ -17,6 +17,7 @@ unit, default and meaning (``sea-pin init-params ROBOT --out FILE`` writes a com
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import tomllib
 
 from .._validation import FloatArray, did_you_mean
 from ..errors import ParameterError, RobotFileError, RobotModelError

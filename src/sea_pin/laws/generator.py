@@ -36,7 +36,7 @@ from ..dynamics.plant import DIVERGENCE_BOUND
 from ..dynamics.rk4 import STAGE_TIMES, rk4_step
 from ..dynamics.schedule import DampingSchedule, ScheduleState, envelope_amplitude
 from ..dynamics.shaping import Shaping, intrinsic_modes
-from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
+from ..errors import ConfigurationError, GeneratorDivergenceError, ParameterError, SeaPinError
 
 
 # ----------------------------------------------------------------------------- eq. 16
@@ -169,9 +169,9 @@ def generator_diverged(e: FloatArray, de: FloatArray) -> np.ndarray:
     return ~(np.all(np.abs(e) < DIVERGENCE_BOUND, axis=-1) & np.all(np.abs(de) < DIVERGENCE_BOUND, axis=-1))
 
 
-def generator_divergence(t: float, q_d: FloatArray) -> DivergenceError:
+def generator_divergence(t: float, q_d: FloatArray) -> GeneratorDivergenceError:
     """The error of a generator that diverged at t [s] (see :func:`generator_diverged`)."""
-    return DivergenceError(
+    return GeneratorDivergenceError(
         f"the trajectory generator diverged at t={t:.4g} s (|q_d - q*| or |dq_d| reached "
         f"{DIVERGENCE_BOUND:g}; q_d={np.asarray(q_d).tolist()}); reduce |xi| or the amplitude target",
         time=t,
