@@ -11,22 +11,8 @@ import sea_pin
 from sea_pin import errors
 from sea_pin.cli import COMMANDS, NEGATIVE_VALUE, build_parser, main
 
-#: Options whose help does not state a default yet, in files being rewritten by others
-#: (cli/simulate.py, cli/sweep.py). Strict: an entry fixed there fails here until removed.
-HELP_WITHOUT_DEFAULT = {
-    ("simulate", "--xi"),
-    ("simulate", "--amplitude"),
-    ("simulate", "--duration"),
-    ("simulate", "--substeps"),
-    ("simulate", "--rate"),
-    ("simulate", "--kp"),
-    ("simulate", "--html"),
-    ("simulate", "experiment"),
-    ("sweep", "--workers"),
-    ("sweep", "--scheduler"),
-    ("sweep", "--amplitude"),
-    ("sweep", "--duration"),
-}
+#: Options whose help does not state a default (none: every option states one).
+HELP_WITHOUT_DEFAULT: set[tuple[str, str]] = set()
 
 #: Values that look like options to plain argparse but are numbers or lists of numbers.
 NEGATIVE_LOOKING = ("-5,400", "-1e-3", "-1E+30,2", "-.5", "-5:800:8", "-inf", "-Infinity", "-nan", "-5,-6")
@@ -100,7 +86,7 @@ def test_the_formatter_adds_defaults_and_no_noise(capsys):
     assert main(["view", "--help"]) == 0
     assert re.search(r"--fps FPS\s+animation frames per second \(default: 30\.0\)", capsys.readouterr().out)
     assert main(["sweep", "--help"]) == 0
-    assert "(default: batch)" in capsys.readouterr().out
+    assert "(default 0,1:" in capsys.readouterr().out
     assert main(["reproduce", "--help"]) == 0
     assert "(default 8:" in (out := capsys.readouterr().out) and "(default: 8)" not in out
 
@@ -190,8 +176,6 @@ def test_generator_divergence_is_a_divergence_and_a_configuration_error():
     assert (exc.time, exc.state, exc.exit_code) == (0.25, [1.0, 2.0], 3)
 
 
-@pytest.mark.xfail(strict=True, reason="laws/generator.py raises ConfigurationError until it raises "
-                                       "GeneratorDivergenceError (being rewritten)")
 def test_generator_divergence_exits_3(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["simulate", "--robot", "paper-hw", "--xi", "-50", "--duration", "1", "--out", str(out)])

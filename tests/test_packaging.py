@@ -372,7 +372,7 @@ def test_import_sea_pin_and_the_cli_load_no_optional_package():
     assert {"dask", "pandas"} <= optional
     code = (
         "import sys, importlib, sea_pin, sea_pin.cli\n"
-        "for name in sea_pin.cli.COMMANDS: importlib.import_module('sea_pin.cli.' + name)\n"
+        "for module, _ in sea_pin.cli.COMMANDS.values(): importlib.import_module('sea_pin.cli.' + module)\n"
         "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

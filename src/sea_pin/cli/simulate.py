@@ -15,14 +15,21 @@ from ._common import add_robot_arguments, floats
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin simulate``."""
-    p.add_argument("experiment", nargs="?", help="experiment file (.toml); flags override it")
+    p.add_argument("experiment", nargs="?",
+                   help="experiment file (.toml); flags override it (default: the robot's default experiment)")
     add_robot_arguments(p)
-    p.add_argument("--xi", type=float, help="damping ratio of the excite phase (negative)")
-    p.add_argument("--amplitude", type=float, help="excite until this desired amplitude [rad]")
-    p.add_argument("--duration", type=float, help="run length [s]")
-    p.add_argument("--substeps", type=int, help="RK4 plant steps per controller sample")
-    p.add_argument("--rate", type=float, help="controller rate [Hz]")
-    p.add_argument("--kp", type=floats("--kp"), metavar="KP1,KP2,...", help="motor PD stiffness [Nm/rad]")
+    p.add_argument("--xi", type=float,
+                   help="damping ratio of the excite phase, negative (default -0.42/sqrt(2) = -0.297, as Fig. 6)")
+    p.add_argument("--amplitude", type=float,
+                   help="excite until this desired amplitude [rad] (default: paper-sim 0.5, paper-hw 0.15, "
+                        "ur5 and panda 0.1, other robots 0.2)")
+    p.add_argument("--duration", type=float, help="run length [s] (default 10)")
+    p.add_argument("--substeps", type=int,
+                   help="RK4 plant steps per controller sample (default: from the fastest linearised mode, "
+                        "h omega <= 0.05 free / 0.1 held)")
+    p.add_argument("--rate", type=float, help="controller rate [Hz] (default: the parameter file's, usually 1000)")
+    p.add_argument("--kp", type=floats("--kp"), metavar="KP1,KP2,...",
+                   help="motor PD stiffness [Nm/rad] (default: the parameter file's)")
     p.add_argument("--passive", action="store_true", help="plant alone, tau_m = 0, from rest")
     p.add_argument(
         "--initial-q",
@@ -37,7 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="passive: initial motor positions [rad] (default 0, or theta* without --initial-q)",
     )
     p.add_argument("--out", required=True, help="output folder for trajectory.npz and summary.json")
-    p.add_argument("--html", help="also export the meshcat animation to this standalone page")
+    p.add_argument("--html", help="also export the meshcat animation to this standalone page (default: none)")
 
 
 def build_experiment(args: argparse.Namespace) -> Experiment:

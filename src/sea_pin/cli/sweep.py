@@ -35,11 +35,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="keep the finished points and checkpoints of --out and run only the rest")
     parser.add_argument("--checkpoint-every", type=float, default=30.0,
                         help="least wall-clock time between two checkpoints of a batch [s] (default 30)")
-    parser.add_argument("--workers", type=int, default=None, help="local worker processes")
-    parser.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local worker processes (default: none, the sweep runs in this process)")
+    parser.add_argument("--scheduler", default=None,
+                        help="dask.distributed scheduler address (default: none; needs sea_pin[dask])")
     parser.add_argument("--amplitude", type=float, default=None,
-                        help="amplitude trigger of the excite phase [rad]")
-    parser.add_argument("--duration", type=float, default=None, help="run length [s]")
+                        help="amplitude trigger of the excite phase [rad] (default: the experiment's, "
+                             "paper-sim 0.5)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="run length [s] (default: the experiment's, 10)")
     parser.add_argument("--batch-size", type=int, default=None,
                         help="points per batch (default: 256; with --workers N the grid split "
                              "into equal batches of at most 512 points, a multiple of N of them)")
