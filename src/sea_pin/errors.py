@@ -33,6 +33,10 @@ class ConfigurationError(SeaPinError, ValueError):
     """An experiment or schedule is inconsistent."""
 
 
+class ConvergenceError(SeaPinError, ArithmeticError):
+    """An iterative solver (e.g. the periodic-orbit shooting Newton) did not converge."""
+
+
 class DivergenceError(SeaPinError, ArithmeticError):
     """A simulation produced a non-finite or exploding state.
 
