@@ -603,6 +603,82 @@ class SeaViewer:
         out.write_text(page, encoding="utf-8")
         return out
 
+    # ---------------------------------------------------------------- any motion
+    def draw_path(self, name: str, qs: Any, color: Sequence[float] = DESIRED_COLOR) -> None:
+        """Draw the end-effector positions of the configurations ``qs`` (T, n) [rad] as a line.
+
+        Args:
+            name: Node below the sea_pin root (replaced if it exists).
+            qs: Configurations, in the order the line joins them.
+            color: RGB or RGBA of the line (alpha is not used by meshcat lines).
+        """
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        if qs.shape[1] != self.robot.n:
+            raise DimensionError(f"qs has shape {qs.shape}, expected (T, {self.robot.n})")
+        r, g, b, _ = _rgba(color, "color")
+        pts = self.ee_positions(qs).T.astype(np.float32)
+        self.viewer[f"{ROOT}/{name}"].set_object(mg.Line(
+            mg.PointsGeometry(pts),
+            mg.LineBasicMaterial(color=int(r * 255) << 16 | int(g * 255) << 8 | int(b * 255), linewidth=2)))
+
+    def record_motion(self, t: Any, q: Any, theta: Any, fps: float = 30.0,
+                      speed: float = 1.0) -> meshcat.animation.Animation:
+        """Record any motion given as arrays: the links at q, the motor ghost at theta.
+
+        Like :meth:`record`, for motions that are not a run (e.g. a family of periodic orbits):
+        frame k shows the motion at t_0 + k speed/fps, linearly interpolated, and the camera is
+        framed on every configuration drawn.
+
+        Args:
+            t: Times [s], shape (T,), increasing.
+            q: Link positions [rad], shape (T, n).
+            theta: Motor positions [rad], shape (T, n).
+            fps: Frames per second of page time.
+            speed: Playback speed (1 = real time, below 1 = slow motion).
+        """
+        if not np.isfinite(fps) or fps <= 0:
+            raise ParameterError(f"fps={fps!r} must be a positive number of frames per second")
+        if not np.isfinite(speed) or speed <= 0:
+            raise ParameterError(f"speed={speed!r} must be positive (1.0 = real time)")
+        t = np.asarray(t, dtype=float)
+        series = {"q": np.asarray(q, dtype=float), "theta": np.asarray(theta, dtype=float)}
+        if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
+            raise ConfigurationError(
+                f"t must be at least 2 increasing times; got shape {t.shape}")
+        for key, x in series.items():
+            if x.shape != (len(t), self.robot.n):
+                raise DimensionError(f"{key} has shape {x.shape}, expected ({len(t)}, {self.robot.n})")
+        times = np.minimum(t[0] + np.arange(int(round((t[-1] - t[0]) * fps / speed)) + 1) * speed / fps,
+                           t[-1])
+        frames = {key: np.stack([np.interp(times, t, x[:, i]) for i in range(x.shape[1])], axis=1)
+                  for key, x in series.items()}
+        self.frame_camera(series["q"], series["theta"])
+        anim = meshcat.animation.Animation(default_framerate=fps)
+        for k in range(len(times)):
+            frame = anim.at_frame(self.viewer, k)
+            self._record_placements(self.links, frames["q"][k], frame)
+            self._record_placements(self.motors, frames["theta"][k], frame)
+        return anim
+
+    def export_motion_html(self, t: Any, q: Any, theta: Any, path: str | Path, fps: float = 30.0,
+                           speed: float = 1.0) -> Path:
+        """Write one standalone page playing a motion given as arrays (see :meth:`record_motion`).
+
+        The page is built as in :meth:`export_html` (same ``#sea-pin-info`` element).
+
+        Returns:
+            The path written.
+        """
+        anim = self.record_motion(t, q, theta, fps=fps, speed=speed)
+        self.display(np.asarray(q, dtype=float)[0], np.asarray(theta, dtype=float)[0])
+        self.viewer.set_animation(anim, play=True, repetitions=1)
+        out = Path(path)
+        if out.parent and not out.parent.is_dir():
+            raise RobotFileError(
+                f"folder '{out.parent}' of the page does not exist; create it first")
+        out.write_text(_standalone(self.viewer.static_html()), encoding="utf-8")
+        return out
+
 
 class _Visualizer(MeshcatVisualizer):
     """Pinocchio's MeshcatVisualizer, optionally drawing mesh files as plain triangle meshes."""
