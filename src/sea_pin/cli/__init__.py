@@ -23,6 +23,7 @@ COMMANDS = {
     "reproduce": ("reproduce", "reproduce the paper's Fig. 4-7 studies and write a report"),
     "view": ("view", "meshcat view of a run, exported to a standalone HTML page"),
     "design": ("design", "stiffness design for n joints: K*, nearest diagonal, optimiser"),
+    "nnm": ("nnm", "nonlinear normal modes with the motors held: backbone, orbits, plots, view"),
 }
 
 

@@ -1,0 +1,80 @@
+"""``sea-pin nnm``: a nonlinear normal mode of a robot with its motors held (SPEC §10).
+
+Writes ``backbone.npz``, ``orbits.npz`` and ``summary.json`` (see
+:meth:`sea_pin.dynamics.nnm.NnmFamily.save`) and the plots ``backbone.png``,
+``generator.png`` and ``orbits.png`` into ``--out``; ``--html`` adds a meshcat page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from ..dynamics.nnm import HeldMotorSystem, linear_limit_energy, nnm_family
+from ..dynamics.robots import load_robot
+from ..errors import ParameterError
+from ._common import floats
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``sea-pin nnm``."""
+    p.add_argument("--robot", default="paper-sim",
+                   help="bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path "
+                        "(default: paper-sim)")
+    p.add_argument("--stiffness", type=floats("--stiffness"), metavar="K1,K2,...",
+                   help="spring stiffness per joint [Nm/rad], 0 for a joint without spring "
+                        "(default: the robot's parameter file)")
+    p.add_argument("--mode", type=int, default=0,
+                   help="intrinsic mode to continue, 0 = the first (default: 0)")
+    p.add_argument("--max-energy", type=float, metavar="E",
+                   help="last energy above the rest configuration [J] (default: the energy at which "
+                        "the linear mode reaches a spring's deflection limit or the joint range)")
+    p.add_argument("--points", type=int, default=20,
+                   help="orbits in the family, the nearly linear start orbit included (default: 20)")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as JSON instead of a table (default: table)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for backbone.npz, orbits.npz, summary.json and the PNG plots, created "
+                        "if missing (required)")
+    p.add_argument("--html", metavar="PAGE",
+                   help="also write the family as a standalone meshcat page (default: no page)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``sea-pin nnm``: continue mode ``--mode`` and write the family's data, plots and page."""
+    robot = load_robot(args.robot)
+    system = HeldMotorSystem.from_robot(robot, args.stiffness)
+    max_energy = args.max_energy
+    if max_energy is None:
+        max_energy = linear_limit_energy(system, args.mode)
+        if not np.isfinite(max_energy):
+            raise ParameterError(
+                f"robot '{robot.name}' has no finite deflection limit or joint range to size the "
+                "family by; give --max-energy E [J]")
+    family = nnm_family(system, mode=args.mode, max_energy=max_energy, points=args.points)
+    out = family.save(args.out)
+    # matplotlib loads only once there is something to draw
+    from ..views.nnm import export_family_html, save_family_figures
+
+    written = [out / "backbone.npz", out / "orbits.npz", out / "summary.json",
+               *save_family_figures(family, out)]
+    if args.html:
+        written.append(export_family_html(family, robot, args.html))
+    if args.json:
+        print(json.dumps(family.to_summary(), indent=2))
+        return 0
+    print(f"{robot.name}: NNM of mode {family.mode} with the motors held at theta* = "
+          f"{np.round(system.theta_star, 5).tolist()} rad, K = {system.stiffness.tolist()} Nm/rad")
+    print(f"linear frequency {family.linear_frequency:.6g} Hz (period {family.linear_period:.6g} s)")
+    print(f"{'energy [J]':>12} {'f [Hz]':>10} {'f/f_lin':>10} {'amplitude [rad]':>16} {'stable':>7}")
+    for o in family.orbits:
+        print(f"{o.energy:>12.5g} {o.frequency:>10.6g} {o.frequency / family.linear_frequency:>10.6f} "
+              f"{o.amplitude:>16.5g} {str(o.stable):>7}")
+    for lo, hi in family.branch_points:
+        print(f"branch point between {lo:.6g} J and {hi:.6g} J")
+    print(f"stop: {family.stop_reason}: {family.stop_message} ({family.steps} steps, "
+          f"{family.runtime:.1f} s)")
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
