@@ -494,13 +494,26 @@ def test_meshcat_scene_draws_the_turning_point_curve_and_the_held_motors(sim_fam
 
 
 # ---------------------------------------------------------------------------------- CLI
-def test_cli_writes_data_plots_and_a_page(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory):
+    """One ``sea-pin nnm`` run on paper-hw with a page: (output folder, page, printed text)."""
+    import contextlib
+    import io
+
+    folder = tmp_path_factory.mktemp("nnm_cli")
+    out, page = folder / "hw", folder / "hw.html"
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        code = main(["nnm", "--robot", "paper-hw", "--points", "4", "--max-energy", "0.3", "--out", str(out),
+                     "--html", str(page)])
+    assert code == 0
+    return out, page, text.getvalue()
+
+
+def test_cli_writes_data_plots_and_a_page(cli_run):
     from sea_pin.views.meshcat import animation_duration
 
-    out, page = tmp_path / "hw", tmp_path / "hw.html"
-    assert main(["nnm", "--robot", "paper-hw", "--points", "4", "--max-energy", "0.3", "--out", str(out),
-                 "--html", str(page)]) == 0
-    text = capsys.readouterr().out
+    out, page, text = cli_run
     assert "stop: energy reached" in text and "linear frequency" in text
     for name in ("backbone.npz", "orbits.npz", "summary.json", "backbone.png", "generator.png", "orbits.png"):
         assert (out / name).stat().st_size > 0
@@ -511,6 +524,16 @@ def test_cli_writes_data_plots_and_a_page(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     expected = 1.5 * (period.sum() + period[1:].sum() / 90) / summary["linear_period_s"]
     assert abs(animation_duration(page.read_text()) - expected) <= 1 / 30
+
+
+@pytest.mark.browser
+def test_cli_page_plays_in_chromium(cli_run, tmp_path):
+    from test_visualization import page_info
+
+    _, page, _ = cli_run
+    info, _ = page_info(page, tmp_path)
+    assert info["errors"] == "[]", info["errors"]
+    assert int(info["animation-clips"]) == 4 * 2  # link and motor geometry of both links
 
 
 def test_cli_json_and_bad_input(tmp_path, capsys):

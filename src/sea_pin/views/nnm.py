@@ -252,7 +252,8 @@ def export_family_html(
                          samples_per_period=max(4, int(np.ceil(2 * fps * seconds_per_period))))
     theta = np.broadcast_to(family.system.theta_star, q.shape)
     curve = np.concatenate([family.q_opposite[::-1], family.system.q_star[None], family.q_turning])
-    with SeaViewer(robot, viewer, show_desired=False) as view:
+    # flat meshes: the UR5's .dae files would make the page 12 MB instead of 4 MB
+    with SeaViewer(robot, viewer, show_desired=False, flat_meshes=True) as view:
         view.draw_path("turning_points", curve, TURNING_COLOR)
         return view.export_motion_html(t, q, theta, path, fps=fps,
                                        speed=family.linear_period / seconds_per_period)
