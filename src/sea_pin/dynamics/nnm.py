@@ -632,11 +632,12 @@ class NnmFamily:
         return value
 
     def _guess(self, energy: float) -> FloatArray:
-        E = self.energy
-        k = int(np.clip(np.searchsorted(E, energy), 1, len(E) - 1)) if len(E) > 1 else 0
+        """The unknowns z = (q0 - q*, T / T_lin) interpolated in energy between neighbouring orbits."""
         zs = [np.append(o.q_turning - o.q_star, o.period / self.linear_period) for o in self.orbits]
-        if len(E) == 1:
+        if len(zs) == 1:
             return zs[0]
+        E = self.energy
+        k = int(np.clip(np.searchsorted(E, energy), 1, len(E) - 1))
         s = (energy - E[k - 1]) / (E[k] - E[k - 1])
         return (1 - s) * zs[k - 1] + s * zs[k]
 
@@ -872,7 +873,7 @@ def nnm_family(
         elif new.iterations <= 3:
             h = min(2.0 * h, s.max_step)
         elif new.iterations >= 6:
-            h = 0.5 * h
+            h = max(0.5 * h, s.min_step)
         point, tangent, det_prev, slope_prev = new, new_tangent, det, slope
     return NnmFamily(
         system=system, mode=mode, eigenvalue=ctx.eigenvalue, shape=frozen(ctx.shape), settings=s,
