@@ -55,6 +55,10 @@ class MissingDependencyError(SeaPinError, ImportError):
     """
 
 
+class ConvergenceError(SeaPinError, ArithmeticError):
+    """An iterative solver (e.g. the periodic-orbit shooting Newton) did not converge."""
+
+
 class DivergenceError(SeaPinError, ArithmeticError):
     """A simulation produced a non-finite or exploding state.
 

@@ -29,6 +29,7 @@ COMMANDS = {
     "view": ("view", "meshcat view of a run, exported to a standalone HTML page"),
     "design": ("design", "stiffness design for n joints: K*, nearest diagonal, optimiser"),
     "init-params": ("init_params", "write a complete, commented parameter file for any robot"),
+    "nnm": ("nnm", "nonlinear normal modes with the motors held: backbone, orbits, plots, view"),
 }
 
 
