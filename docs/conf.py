@@ -21,8 +21,9 @@ from pathlib import Path
 DOCS = Path(__file__).resolve().parent
 sys.path.insert(0, str(DOCS / "_ext"))
 
-import sea_pin  # noqa: E402
 from sea_pin_docs import exported_by_module  # noqa: E402
+
+import sea_pin  # noqa: E402
 
 project = "sea_pin"
 author = "sea_pin developers"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite, from a fresh machine: installs what it needs, then runs pytest
-# (unit tests, notebooks via nbmake, headless-Chromium browser tests).
+# (unit tests, notebooks via nbmake, headless-Chromium browser tests, the docs site).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,7 +14,7 @@ if ! command -v chromium >/dev/null 2>&1; then
     fi
 fi
 
-python -m pip install --quiet --disable-pip-version-check -e ".[test]"
+python -m pip install --quiet --disable-pip-version-check -e ".[test,docs]"
 python -m ruff check src tests benchmarks
 python -m mypy
 python -m pytest "$@"

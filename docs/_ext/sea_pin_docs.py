@@ -204,6 +204,7 @@ def notebook_side_files() -> list[str]:
 
 
 def record_notebook_side_files() -> None:
+    """Note what the notebooks wrote beside themselves, for :func:`prepare_notebook_cache`."""
     stamp_file = BUILD / "jupyter_cache_stamp.json"
     data = json.loads(stamp_file.read_text(encoding="utf-8"))
     data["side_files"] = notebook_side_files()
@@ -364,6 +365,7 @@ def tidy_napoleon_output(app: Sphinx, what: str, name: str, obj: Any, options: A
 
 # --------------------------------------------------------------------------- events
 def config_inited(app: Sphinx, config: Any) -> None:
+    """Write the generated sources before Sphinx looks for sources."""
     write_if_changed(API_DIR / "index.rst", api_index())
     prepare_notebook_cache()
     run_reproduction()
@@ -419,6 +421,7 @@ def copy_and_check_links(app: Sphinx) -> None:
 
 
 def check_public_api(app: Sphinx) -> None:
+    """Warn about names of ``sea_pin.__all__`` that have no entry in the Python domain."""
     documented = set(app.env.domains["py"].objects)
     missing = [n for n in sea_pin.__all__ if f"sea_pin.{n}" not in documented]
     if missing:
@@ -427,6 +430,7 @@ def check_public_api(app: Sphinx) -> None:
 
 
 def build_finished(app: Sphinx, exception: Exception | None) -> None:
+    """Copy and check the built tree, check the API, record the notebooks' side files."""
     if exception is not None:
         return
     if app.builder.format == "html":
@@ -532,6 +536,7 @@ def _alias_repr(self: Any) -> str:
 
 
 def setup(app: Sphinx) -> dict[str, Any]:
+    """Register the event handlers (Sphinx extension entry point)."""
     # Sphinx renders an autodoc_type_aliases alias nested in another type (tuple[FloatArray,
     # FloatArray]) by its repr, "TypeAliasForwardRef('numpy.ndarray')"; its name is meant
     from sphinx.util import inspect as sphinx_inspect
