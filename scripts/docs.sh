@@ -6,15 +6,16 @@
 # few minutes; `rm -rf docs/_build` starts from scratch.
 #   bash scripts/docs.sh                  install, then build
 #   bash scripts/docs.sh --no-install     build only (tests/test_docs.py uses this)
-# Further arguments go to sphinx-build.
+# Further arguments go to sphinx-build; $PYTHON (default: python) is the interpreter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+PYTHON="${PYTHON:-python}"
 
 if [ "${1:-}" = "--no-install" ]; then
     shift
 else
-    python -m pip install --quiet --disable-pip-version-check -e ".[docs]"
+    "$PYTHON" -m pip install --quiet --disable-pip-version-check -e ".[docs]"
 fi
 export MPLBACKEND=Agg
-python -m sphinx -W --keep-going -b html "$@" docs docs/_build/html
+"$PYTHON" -m sphinx -W --keep-going -b html "$@" docs docs/_build/html
 echo "docs: open docs/_build/html/index.html"

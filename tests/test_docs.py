@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import html
+import importlib.util
 import io
 import json
 import os
@@ -24,6 +25,7 @@ import select
 import shutil
 import signal
 import subprocess
+import sys
 import time
 import zlib
 from pathlib import Path
@@ -49,13 +51,12 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 # ------------------------------------------------------------------------ the build
 @pytest.fixture(scope="module")
 def site() -> Path:
-    try:
-        import myst_nb  # noqa: F401
-        import sphinx  # noqa: F401
-    except ImportError as exc:
-        pytest.fail(f"the docs extra is not installed ({exc}): run `bash scripts/docs.sh` or "
-                    "`pip install -e '.[docs]'`; the documentation tests must run")
+    missing = [m for m in ("sphinx", "myst_nb", "furo", "sphinxarg") if importlib.util.find_spec(m) is None]
+    if missing:
+        pytest.fail(f"the docs extra is not installed (no {missing}): run `bash scripts/docs.sh` "
+                    "or `pip install -e '.[docs]'`; the documentation tests must run")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    env["PYTHON"] = sys.executable
     proc = subprocess.run(["bash", str(ROOT / "scripts" / "docs.sh"), "--no-install"], cwd=ROOT,
                           env=env, capture_output=True, text=True, timeout=900, check=False)
     assert proc.returncode == 0, (f"the docs build failed (exit {proc.returncode}):\n"
