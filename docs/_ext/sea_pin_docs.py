@@ -531,6 +531,17 @@ def resolve_by_python_name(app: Sphinx, env: Any, node: addnodes.pending_xref,
     return None
 
 
+def reread_cli_pages(app: Sphinx, env: Any, added: set[str], changed: set[str],
+                     removed: set[str]) -> list[str]:
+    """Pages with an ``argparse`` directive, read at every build.
+
+    Sphinx cannot see that they depend on the parser's code (autodoc pages do track their
+    modules), so an incremental build would keep a stale CLI reference.
+    """
+    return [doc for doc in env.found_docs
+            if "argparse::" in Path(env.doc2path(doc)).read_text(encoding="utf-8", errors="replace")]
+
+
 def _alias_repr(self: Any) -> str:
     return str(self.name)
 
@@ -547,6 +558,7 @@ def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("autodoc-process-docstring", tidy_napoleon_output, priority=600)
     # before Sphinx looks for source files, and so before autosummary writes its stubs
     app.connect("config-inited", config_inited)
+    app.connect("env-get-outdated", reread_cli_pages)
     app.connect("build-finished", build_finished)
     app.connect("missing-reference", resolve_by_python_name)
     app.add_css_file("sea_pin.css")
