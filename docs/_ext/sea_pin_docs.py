@@ -20,11 +20,15 @@ checks that every local ``src``/``href`` of every built page resolves, and check
 name of ``sea_pin.__all__`` is documented. Failures are Sphinx warnings, so ``-W`` fails the
 build on them.
 
-A ``missing-reference`` handler resolves a cross-reference written in the docstring of a
-re-exported object (documented as ``sea_pin.NAME``) in the module that defines the object, as
-the docstring's author meant it (``:data:`DIVERGENCE_BOUND``` in
-``sea_pin.dynamics.plant.FlexibleJointPlant.advance``). References that do not resolve there
-either are still reported.
+A ``missing-reference`` handler resolves a Python reference that Sphinx missed to the object
+the name denotes in Python: looked up in the docstring's class, then in the module that defines
+the documented object (for a re-exported object documented as ``sea_pin.NAME`` that is not
+``sea_pin``: ``:data:`DIVERGENCE_BOUND``` in ``FlexibleJointPlant.advance``), then among the
+names of ``__all__``; the object found is linked where it is documented. A reference that
+denotes nothing is still reported. Two ``autodoc-process-docstring`` hooks let
+reStructuredText read the plain-text docstrings as written (``|x|``, and napoleon's
+``type: description`` reading of attribute docstrings), and the CLI page is re-read at every
+build, since Sphinx cannot see that it depends on the parser's code.
 """
 
 from __future__ import annotations
@@ -469,6 +473,8 @@ def _canonical(path: str) -> str | None:
     ``sea_pin.studies.experiment.run_experiment``, documented as ``sea_pin.run_experiment``.
     """
     parts = path.split(".")
+    if parts[0] != "sea_pin":
+        return None  # other projects' names cannot resolve here (and are not imported)
     for i in range(len(parts), 0, -1):
         try:
             obj: Any = importlib.import_module(".".join(parts[:i]))
