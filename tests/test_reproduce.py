@@ -114,8 +114,6 @@ def test_outputs_have_the_permissions_of_open(quick):
         assert stat.S_IMODE((out / name).stat().st_mode) == 0o666 & ~umask, name
 
 
-@pytest.mark.xfail(strict=True, reason="studies/sweep.py writes through studies.experiment.atomic_write "
-                                       "(mkstemp, 0600) until it imports sea_pin._io.atomic_write")
 def test_sweep_outputs_have_the_permissions_of_open(quick):
     out, _ = quick
     umask = os.umask(0)

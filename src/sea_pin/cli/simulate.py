@@ -30,7 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=float, help="controller rate [Hz] (default: the parameter file's, usually 1000)")
     p.add_argument("--kp", type=floats("--kp"), metavar="KP1,KP2,...",
                    help="motor PD stiffness [Nm/rad] (default: the parameter file's)")
-    p.add_argument("--passive", action="store_true", help="plant alone, tau_m = 0, from rest")
+    p.add_argument("--law", default=None,
+                   help="closed-loop law: paper (the paper's generator, filter and PD), passive, or another of "
+                        "sea_pin's laws (default: the experiment file's, else paper)")
+    p.add_argument("--passive", action="store_true", help="plant alone, tau_m = 0, from rest (same as --law passive)")
     p.add_argument(
         "--initial-q",
         type=floats("--initial-q"),
@@ -54,6 +57,8 @@ def build_experiment(args: argparse.Namespace) -> Experiment:
     sea: dict[str, Any] = {}
     if getattr(args, "robot", None):
         changes["robot"] = args.robot
+    if getattr(args, "law", None):
+        changes["law"] = args.law
     if getattr(args, "stiffness", None) is not None:
         sea["stiffness"] = args.stiffness
     if getattr(args, "kp", None) is not None:

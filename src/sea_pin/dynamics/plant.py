@@ -61,6 +61,10 @@ def diverged(x: FloatArray) -> np.ndarray:
     the exact rule is applied only to the flagged systems, so the answer is exactly "some
     entry at or beyond the bound, or non-finite", whatever the batch.
     """
+    if len(x) == 1:  # one system: a plain dot product screens it
+        flat = x[0]
+        if flat.dot(flat) < DIVERGENCE_BOUND * DIVERGENCE_BOUND:
+            return np.zeros(1, dtype=bool)
     flagged = ~(np.einsum("bi,bi->b", x, x) < DIVERGENCE_BOUND * DIVERGENCE_BOUND)
     if flagged.any():
         rows = x[flagged]
@@ -151,19 +155,21 @@ class AffineRK4:
         def rate(j: int, Y: FloatArray) -> FloatArray:
             q, dq, th, dth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n :]
             tau = spring_torque(q, dq, th, dth, Kc, Dc)
-            stage_rows.append(np.concatenate((q, dq, tau), axis=1)[:, :, : (7 + j) * n])
+            stage_rows.append(np.concatenate((q, dq, tau, dth), axis=1)[:, :, : (7 + j) * n])
             u = u_rows[u_of_stage[j]]
             return np.concatenate((dq, np.broadcast_to(a_rows[j], dq.shape), dth,
                                    motor_acceleration(u, tau, Bc)), axis=1)
 
         X = np.broadcast_to(basis[: 4 * n], (nb, 4 * n, size))
         out = rk4_step(X, self.h, rate)
-        #: (q, dq, tau) of stage j is stages[j] @ s[: 7n + j n]; (systems, 3n, 7n + j n).
+        #: (q, dq, tau, dtheta) of stage j is stages[j] @ s[: 7n + j n]; (systems, 4n, 7n + j n).
         self.stages = [np.ascontiguousarray(W) for W in stage_rows]
         #: The step's result x' = out @ s, (systems, 4n, 11n).
         self.out = np.ascontiguousarray(out)
         self.s = np.zeros((nb, size))
         self._next = np.empty((nb, 4 * n))
+        #: The last :meth:`advance`'s stage record (see there), (steps, 4, systems, 5n).
+        self.record = np.zeros((0, 4, nb, 5 * n))
         if nb == 1:
             s1 = self.s[0]
             self._x1, self._u1 = s1[: 4 * n], s1[4 * n : 7 * n].reshape(3, n)
@@ -171,44 +177,69 @@ class AffineRK4:
             self._out1 = self.out[0]
             self._known1 = [s1[: (7 + j) * n] for j in range(4)]
             self._a1 = [s1[(7 + j) * n : (8 + j) * n] for j in range(4)]
-            self._z1 = np.empty(3 * n)
-            self._zq, self._zv, self._zt = self._z1[:n], self._z1[n : 2 * n], self._z1[2 * n :]
+            self._views: list[list[tuple[FloatArray, ...]]] = []
+
+    def _record(self, steps: int) -> None:
+        """Allocate the stage record for ``steps`` steps (and, for one system, its views)."""
+        n = self.n
+        self.record = np.zeros((steps, 4, self.nb, 5 * n))
+        if self.nb == 1:
+            self._views = [[(W, known, a, z[: 4 * n], z[:n], z[n : 2 * n], z[2 * n : 3 * n])
+                            for W, known, a, z in zip(self._W1, self._known1, self._a1, self.record[j, :, 0],
+                                                      strict=True)]
+                           for j in range(steps)]
+            self._acc0 = self.record[0, 0, 0, 4 * n :]
 
     def __call__(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """States after one step from x (systems, 4n) with motor torques u (systems, 3, n).
 
         u holds the torque at the step's start, middle and end.
         """
-        return self.advance(x, u, 1)
+        return self.advance(x, u, 1).copy()
 
     def advance(self, x: FloatArray, U: FloatArray, steps: int) -> FloatArray:
         """States after ``steps`` steps from x (systems, 4n).
+
+        Every stage's (q, dq, tau, dtheta) goes to :attr:`record`, (steps, 4, systems, 5n), and
+        the link acceleration ABA at the start state to the last n entries of the first stage
+        of the first step: the integrands of the energy accounting.
 
         Args:
             x: Start states.
             U: Motor torques at the 2 steps + 1 stage times, (systems, 2 steps + 1, n); step s
                 uses rows 2s, 2s+1 (twice) and 2s+2.
             steps: Number of steps.
+
+        Returns:
+            The states after the steps, (systems, 4n): a buffer that the next call overwrites.
         """
         n, s = self.n, self.s
+        if len(self.record) != steps:
+            self._record(steps)
         if self.nb == 1:
-            x1, u1, z, nxt = self._x1, self._u1, self._z1, self._next[0]
+            x1, u1, nxt, out1 = self._x1, self._u1, self._next[0], self._out1
             x1[:] = x[0]
-            aba, zq, zv, zt = self.aba, self._zq, self._zv, self._zt
-            for j in range(steps):
+            aba, s0 = self.aba, s[0]
+            for j, views in enumerate(self._views):
                 u1[:] = U[0, 2 * j : 2 * j + 3]
-                for W, known, a in zip(self._W1, self._known1, self._a1, strict=True):
+                for W, known, a, z, zq, zv, zt in views:
                     np.dot(W, known, out=z)
                     a[:] = aba(zq, zv, zt)
-                np.dot(self._out1, s[0], out=nxt)
+                if j == 0:
+                    self._acc0[:] = self._a1[0]
+                np.dot(out1, s0, out=nxt)
                 x1[:] = nxt
-            return self._next.copy()
+            return self._next
+        record = self.record
         s[:, : 4 * n] = x
         for j in range(steps):
             s[:, 4 * n : 7 * n] = U[:, 2 * j : 2 * j + 3].reshape(self.nb, 3 * n)
             for i, W in enumerate(self.stages):
                 z = np.matmul(W, s[:, : (7 + i) * n, None])[:, :, 0]
-                s[:, (7 + i) * n : (8 + i) * n] = self.aba(z[:, :n], z[:, n : 2 * n], z[:, 2 * n :])
+                s[:, (7 + i) * n : (8 + i) * n] = self.aba(z[:, :n], z[:, n : 2 * n], z[:, 2 * n : 3 * n])
+                record[j, i, :, : 4 * n] = z
+            if j == 0:
+                record[0, 0, :, 4 * n :] = s[:, 7 * n : 8 * n]
             np.matmul(self.out, s[:, :, None], out=self._next[:, :, None])
             s[:, : 4 * n] = self._next
-        return self._next.copy()
+        return self._next

@@ -289,6 +289,8 @@ class ScheduleState:
         """Earliest time each system's phase may end (inf: never), for :meth:`pending`."""
         if not hasattr(self, "next_check"):
             self.next_check = np.full(self.nb, np.inf)
+            #: Switches so far, over the batch (a cheap test of "anything changed").
+            self.switches = 0
         for b in systems.tolist():
             p = int(self.index[b])
             ph = self.schedule.phases[p]
@@ -305,6 +307,8 @@ class ScheduleState:
                 when = np.inf
             # a little early: the exact test (with its tolerance) is made by pending/advance
             self.next_check[b] = when - 1e-6 * max(1.0, abs(when)) if np.isfinite(when) else when
+        #: The earliest :attr:`next_check` [s].
+        self.first_check = float(np.min(self.next_check))
 
     @property
     def steady_after(self) -> float:
@@ -458,6 +462,7 @@ class ScheduleState:
                 self.switch_times[b].append(t)
             if self.schedule.transition != 0.0:
                 self._ramp_end = max(self._ramp_end, float(np.max(t + self.ramp[switched])))
+            self.switches += len(switched)
             self._update_checks(switched)
         return switched, failures
 
@@ -471,7 +476,7 @@ class ScheduleState:
         """Everything that evolves during a run (for checkpoints)."""
         return {"index": self.index.copy(), "switch": self.switch.copy(), "has_from": self.has_from.copy(),
                 "xi_from": self.xi_from.copy(), "switch_times": [list(s) for s in self.switch_times],
-                "ramp_end": self._ramp_end}
+                "ramp_end": self._ramp_end, "switches": self.switches}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Restore :meth:`state_dict`."""
@@ -481,6 +486,7 @@ class ScheduleState:
         self.xi_from = np.array(state["xi_from"])
         self.switch_times = [list(s) for s in state["switch_times"]]  # type: ignore[attr-defined]
         self._ramp_end = float(state["ramp_end"])  # type: ignore[arg-type]
+        self.switches = int(state["switches"])  # type: ignore[call-overload]
         self._update_checks(np.arange(self.nb))
 
 

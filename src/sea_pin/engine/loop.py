@@ -29,13 +29,13 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
-from ..dynamics.plant import AffineRK4, diverged, divergence_error
+from ..dynamics.plant import AffineRK4, diverged, divergence_error, spring_torque
 from ..dynamics.shaping import motor_loop_margin, two_mass_modes
 from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
 from ..laws.base import Command, Controller, PlantState, Systems
 from .backend import Backend
 from .budget import check_memory, check_work, samples
-from .metrics import Accumulator
+from .metrics import Accumulator, EnergyAccumulator
 from .results import RunResult, Trajectory
 
 #: System-samples per time chunk (chunk length = this / batch size, within 8..1000 samples).
@@ -230,6 +230,11 @@ class Engine:
         lam = np.where(np.isfinite(systems.lambda0), systems.lambda0, 1.0)
         self.acc = Accumulator(n, stack("stiffness"), K_eff, lam, stack("deflection_limit"),
                                stack("torque_limit"), plant[0].joint_range, systems.backend.mass, systems.keep)
+        self.K, self.D = stack("stiffness"), stack("damping")
+        self.energy = EnergyAccumulator(
+            {k: stack(k) for k in ("gear_ratio", "torque_constant", "gearbox_efficiency", "winding_resistance",
+                                   "damping", "motor_inertia")},
+            2.0 * np.pi / np.sqrt(lam), self.backend.rnea)
 
     def run(self, *, checkpoint: Checkpoint | None = None, progress: Callable[[float], None] | None = None
             ) -> list[RunResult]:
@@ -252,6 +257,7 @@ class Engine:
             plant_errors, kept = saved["plant_errors"], saved["kept"]
             law.load_state_dict(saved["law"])
             self.acc.load_state_dict(saved["acc"])
+            self.energy.load_state_dict(saved["energy"])
             self.x0 = saved["x0"]
             if progress is not None:
                 progress(k_start * dt * nb)
@@ -265,6 +271,7 @@ class Engine:
                 if checkpoint is not None and k1 < T and time.monotonic() - last_save >= checkpoint.every:
                     checkpoint.save({"k": k1, "x": x, "alive": alive, "plant_errors": plant_errors,
                                      "kept": kept, "law": law.state_dict(), "acc": self.acc.state_dict(),
+                                     "energy": self.energy.state_dict(),
                                      "x0": self.x0})
                     last_save = time.monotonic()
         return [self._result(b, x, plant_errors, kept) for b in range(nb)]
@@ -277,11 +284,15 @@ class Engine:
         C = k1 - k0
         XS = np.empty((C, self.nb, 4 * n))
         TM = np.empty((C, self.nb, n))
+        UU = np.empty((C, self.nb, 2 * S + 1, n))
+        record = np.zeros((C, S, 4, self.nb, 5 * n))
         step = self.step
+        x = np.array(x)
+        state = PlantState(x[:, :n], x[:, n : 2 * n], x[:, 2 * n : 3 * n], x[:, 3 * n :])  # views of x
         for c in range(C):
             k = k0 + c
             XS[c] = x
-            out = law.control(k, k * dt, PlantState(x[:, :n], x[:, n : 2 * n], x[:, 2 * n : 3 * n], x[:, 3 * n :]))
+            out = law.control(k, k * dt, state)
             if isinstance(out, Command):
                 held, stages = out
             else:
@@ -292,19 +303,27 @@ class Engine:
             else:
                 U = held[:, None] + stages
                 TM[c] = U[:, 0]
+            UU[c] = U
             if k + 1 >= T or not alive.any():
                 continue
-            x = step.advance(x, U, S)
+            x[:] = step.advance(x, U, S)
+            record[c] = step.record
             bad = diverged(x) & alive
             if bad.any():
                 for b in np.flatnonzero(bad).tolist():
                     plant_errors[b] = divergence_error(x[b], (k + 1) * dt, n)
                 alive &= ~bad
-                x = np.where(alive[:, None], x, self.rest)
+                x[:] = np.where(alive[:, None], x, self.rest)
         if self.systems.keep:
             kept.append((XS, TM))
         q, dq, th, dth = XS[..., :n], XS[..., n : 2 * n], XS[..., 2 * n : 3 * n], XS[..., 3 * n :]
-        self.acc.update((k0 + np.arange(C)) * dt, dt, q, dq, th, dth, TM, law.window, law.reference(k0, k1))
+        t = (k0 + np.arange(C)) * dt
+        self.acc.update(t, dt, q, dq, th, dth, TM, law.window, law.reference(k0, k1))
+        last = None
+        if k1 >= T:  # the run's last sample is not stepped over: its link acceleration directly
+            tau = spring_torque(q[-1], dq[-1], th[-1], dth[-1], self.K, self.D)
+            last = self.backend.aba(np.ascontiguousarray(q[-1]), np.ascontiguousarray(dq[-1]), tau)
+        self.energy.update(t, dt, dt / S, q, dq, record, UU, min(k1, T - 1) - k0, law.window, last)
         return x
 
     def _result(self, b: int, x: FloatArray, plant_errors: dict[int, SeaPinError],
@@ -337,6 +356,7 @@ class Engine:
             status = "limit" if exceeded else "ok"
             reason = "" if not exceeded else "limits exceeded: " + ", ".join(exceeded)
         max_amp, sustain_amp = self.acc.amplitudes(b)
+        energy = None if metrics is None else self.energy.report(b, metrics.window)
         trajectory = None
         if s.keep:
             XS = np.concatenate([a for a, _ in kept])[:, b]
@@ -349,7 +369,7 @@ class Engine:
         return RunResult(status=status, reason=reason, metrics=metrics, limits=limits,
                          phases=tuple(law.phases(b)), max_amplitude=max_amp, sustain_amplitude=sustain_amp,
                          final_state=np.array(x[b]), energy_initial=robot.total_energy(*_split(self.x0[b], n)),
-                         energy_final=robot.total_energy(*_split(x[b], n)), info=law.info(b),
+                         energy_final=robot.total_energy(*_split(x[b], n)), info=law.info(b), energy=energy,
                          trajectory=trajectory, **common)
 
 

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
+from ..dynamics import energy as en
 from ..dynamics.shaping import first_eigenvalue_batch
 from ..errors import ConfigurationError
 
@@ -358,3 +359,107 @@ class Accumulator:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`."""
         vars(self).update(state)
+
+
+class EnergyAccumulator:
+    """Motor energy of a batch, elastic and rigid, over the evaluation window (SPEC §10).
+
+    The elastic robot's integrals use the plant's own RK4 stages (its states and torques at
+    every stage, weights h/6 (1, 2, 2, 1)): the quadrature of the augmented ODE, exact to the
+    integrator's order, so the bookkeeping closes. An interval [t_k, t_k+1] counts for the
+    window when both ends lie in it. The rigid baseline is evaluated on the samples (its
+    accelerations are the plant's) and integrated with the trapezoidal rule.
+
+    Args:
+        params: Stacked plant parameters (B, n): ``gear_ratio``, ``torque_constant``,
+            ``gearbox_efficiency``, ``winding_resistance``, ``damping``, ``motor_inertia``.
+        period: Oscillation period of each system [s] (B,) (cycles in the window).
+        rnea: The plant's batched inverse dynamics (rigid baseline).
+    """
+
+    def __init__(self, params: dict[str, FloatArray], period: FloatArray, rnea: Any) -> None:
+        self.p = params
+        nb = len(period)
+        self.period, self.rnea = period, rnea
+        self.window = {k: np.zeros(nb) for k in ("positive", "net", "copper", "electrical")}
+        self.peaks = {"power": np.full(nb, -np.inf), "torque": np.zeros(nb)}
+        self.run = {"net": np.zeros(nb), "damping": np.zeros(nb)}
+        self.rigid = {k: Trapezoid((nb,)) for k in ("positive", "net", "copper", "electrical")}
+        self.rigid_peaks = {"power": np.full(nb, -np.inf), "torque": np.zeros(nb)}
+
+    def _motor(self, tau: FloatArray, speed: FloatArray) -> dict[str, FloatArray]:
+        """Per-joint integrands of the motor model at torques tau and speeds (..., B, n)."""
+        p = self.p
+        i = en.motor_current(tau, p["gear_ratio"], p["torque_constant"], p["gearbox_efficiency"])
+        mech = en.mechanical_power(tau, speed)
+        return {"net": mech, "positive": np.maximum(mech, 0.0), "copper": en.copper_loss(i, p["winding_resistance"]),
+                "electrical": en.electrical_power(tau, speed, i, p["winding_resistance"], p["gearbox_efficiency"])}
+
+    def update(self, t: FloatArray, dt: float, h: float, q: FloatArray, dq: FloatArray, record: FloatArray,
+               U: FloatArray, stepped: int, window: FloatArray, last_ddq: FloatArray | None) -> None:
+        """Add a chunk: samples t (C,), link states (C, B, n), the plant's stage record
+        (C, S, 4, B, 5n), stage torques U (C, B, 2S + 1, n); the first ``stepped`` samples were
+        integrated over; ``last_ddq`` is the link acceleration at the run's last sample if this
+        chunk holds it.
+        """
+        n = q.shape[-1]
+        C, S = record.shape[:2]
+        known = np.isfinite(window[:, 0])
+        lo, hi = window[:, 0] - 0.5 * dt, window[:, 1] + 0.5 * dt
+        if stepped:
+            rec = record[:stepped]
+            u_idx = (2 * np.arange(S)[:, None] + np.array([0, 1, 1, 2])[None]).ravel()
+            Us = np.moveaxis(U[:stepped][:, :, u_idx].reshape(stepped, U.shape[1], S, 4, n), 1, 3)  # (C,S,4,B,n)
+            sdq, sdth = rec[..., n : 2 * n], rec[..., 3 * n : 4 * n]
+            w = en.stage_weights(h)[None, None, :, None, None]
+            f = self._motor(Us, sdth)
+            ts = t[:stepped, None]
+            inside = known[None] & (ts >= lo[None]) & (ts + dt <= hi[None])  # (C, B)
+            for key in self.window:
+                per_interval = np.sum(w * f[key], axis=(1, 2))  # (C, B, n)
+                self.window[key] = _running_sum(self.window[key], np.where(inside, per_interval.sum(-1), 0.0))
+            net = np.sum(w * f["net"], axis=(1, 2)).sum(-1)
+            damp = np.sum(w * en.damping_power(sdq, sdth, self.p["damping"]), axis=(1, 2)).sum(-1)
+            self.run["net"] = _running_sum(self.run["net"], net)
+            self.run["damping"] = _running_sum(self.run["damping"], damp)
+            stage_in = inside[:, None, None]  # (C, 1, 1, B)
+            total = f["net"].sum(-1)
+            self.peaks["power"] = np.maximum(self.peaks["power"], np.max(np.where(stage_in, total, -np.inf),
+                                                                       axis=(0, 1, 2)))
+            self.peaks["torque"] = np.maximum(self.peaks["torque"], np.max(np.where(stage_in[..., None],
+                                                                                   np.abs(Us), 0.0), axis=(0, 1, 2, 4)))
+        # rigid baseline on the samples
+        ddq = record[:, 0, 0, :, 4 * n :].copy()
+        if last_ddq is not None:
+            ddq[-1] = last_ddq
+        tau = en.rigid_torque(self.rnea, q, dq, ddq, self.p["motor_inertia"])
+        g = self._motor(tau, dq)
+        in_w = known[None] & (t[:, None] >= lo[None]) & (t[:, None] <= hi[None])
+        for key, acc in self.rigid.items():
+            acc.add(t, g[key].sum(-1), in_w)
+        self.rigid_peaks["power"] = np.maximum(self.rigid_peaks["power"],
+                                               np.max(np.where(in_w, g["net"].sum(-1), -np.inf), axis=0))
+        self.rigid_peaks["torque"] = np.maximum(self.rigid_peaks["torque"],
+                                                np.max(np.where(in_w[..., None], np.abs(tau), 0.0), axis=(0, 2)))
+
+    def report(self, b: int, window: tuple[float, float]) -> en.EnergyReport:
+        """System b's energy over its window."""
+        cycles = (window[1] - window[0]) / float(self.period[b])
+        elastic = en.energy_block(*(float(self.window[k][b]) for k in ("positive", "net", "copper", "electrical")),
+                                  float(self.peaks["power"][b]), float(self.peaks["torque"][b]), cycles)
+        rigid = en.energy_block(*(float(self.rigid[k].total[b]) for k in ("positive", "net", "copper", "electrical")),
+                                float(self.rigid_peaks["power"][b]), float(self.rigid_peaks["torque"][b]), cycles)
+        return en.EnergyReport(elastic, rigid, cycles, float(self.run["net"][b]), float(self.run["damping"][b]))
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything accumulated so far (for checkpoints)."""
+        return {k: v for k, v in vars(self).items() if k != "rnea"}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`."""
+        vars(self).update(state)
+
+
+def _running_sum(total: FloatArray, rows: FloatArray) -> FloatArray:
+    """Total + rows[0] + rows[1] + ..., added one row after another (chunking-independent)."""
+    return np.cumsum(np.concatenate((total[None], rows)), axis=0)[-1]

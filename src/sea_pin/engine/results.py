@@ -17,6 +17,7 @@ import numpy as np
 
 from .._io import atomic_write
 from .._validation import FloatArray
+from ..dynamics.energy import EnergyBlock, EnergyReport
 from ..errors import SeaPinError
 from ..laws.tracking import DesiredTrajectory
 from .metrics import LimitCheck, Metrics
@@ -80,6 +81,7 @@ class RunResult:
         energy_initial, energy_final: Total energy (SPEC §1) at the first and last sample [J].
         info: Law- and run-specific numbers for the summary (JSON-safe).
         parameters: Everything the run used (robot, SEA parameters, law, integrator), when known.
+        energy: Motor energy over the window, elastic and rigid (SPEC §10), or ``None``.
         trajectory: The time series, for runs that keep them.
         error: The exception behind a "diverged" or "failed" status.
     """
@@ -101,6 +103,7 @@ class RunResult:
     energy_final: float | None = None
     info: dict[str, Any] = field(default_factory=dict)
     parameters: dict[str, Any] = field(default_factory=dict)
+    energy: EnergyReport | None = None
     trajectory: Trajectory | None = None
     error: SeaPinError | None = field(default=None, repr=False)
 
@@ -200,6 +203,7 @@ class RunResult:
             "energy_initial": self.energy_initial,
             "energy_final": self.energy_final,
             "stiffness": [float(x) for x in self.stiffness],
+            "energy": None if self.energy is None else self.energy.to_dict(),
             **self.info,
             **({"parameters": self.parameters} if self.parameters else {}),
         })
@@ -277,6 +281,9 @@ class RunResult:
                                   v["first_time"], tuple(v["joints"]))
                        for name, v in s.get("limits", {}).items() if name != "exceeded")
         info = {k: v for k, v in s.items() if k not in SUMMARY_FIELDS}
+        e = s.get("energy")
+        energy = None if e is None else EnergyReport(EnergyBlock(**e["elastic"]), EnergyBlock(**e["rigid"]),
+                                                     e["cycles"], e["net_work"], e["damping_loss"])
         return cls(status=s["status"], reason=s.get("reason", ""), robot=s["robot"], law=s.get("law", ""),
                    stiffness=np.array(s.get("stiffness", []), float),
                    lambda0=float("nan") if s.get("lambda0") is None else float(s["lambda0"]),
@@ -293,7 +300,7 @@ SUMMARY_FIELDS = frozenset({
     "robot", "law", "status", "reason", "lambda0", "f0_hz", "period", "alpha", "beta", "eigenvalue_variation",
     "max_link_tracking_error", "max_motor_tracking_error", "motor_energy", "motor_energy_abs", "window",
     "motor_loop_margin", "motor_loop_margin_per_joint", "limits", "phases", "max_amplitude", "sustain_amplitude",
-    "energy_initial", "energy_final", "stiffness", "parameters", "final_state"})
+    "energy_initial", "energy_final", "stiffness", "parameters", "final_state", "energy"})
 
 
 def json_safe(obj: Any) -> Any:

@@ -269,8 +269,11 @@ class LinkGenerator:
         self.alive = np.array(ok)
         self.sched: ScheduleState = ScheduleState(self.schedule, n, self.lambda0)
         self._key = np.full((nb, 3 * self.m), np.nan)
-        self._none = np.full(nb, -1)
-        self._steady_index = self._none
+        self._steady_switches = -1
+        self._waiting_key: tuple[int, int] = (-1, -1)
+        self._waiting = np.zeros(0, dtype=np.int64)
+        self._target_key = -1
+        self._target = np.zeros((nb, n))
         self._P = np.zeros((nb, 2, 2))
         self._G = np.zeros((nb, self.m, 4, 3, 2))
 
@@ -340,16 +343,14 @@ class LinkGenerator:
         are looked up and only systems whose values changed get new maps.
         """
         sched = self.sched
-        if t >= sched.steady_after and np.array_equal(sched.index, self._steady_index):
-            pass
-        else:
+        if not (t >= sched.steady_after and sched.switches == self._steady_switches):
             h = self.dt / self.m
             times = np.array([t + s * h + c * h for s in range(self.m) for c in (0.0, 0.5, 1.0)])
             key = np.ascontiguousarray(sched.xi(times)[0][..., 0].T)  # (B, 3m)
             changed = np.flatnonzero(np.any(key != self._key, axis=1))
             if changed.size:
                 self._maps(changed, key[changed])
-            self._steady_index = sched.index.copy() if t >= sched.steady_after else self._none
+            self._steady_switches = sched.switches if t >= sched.steady_after else -1
         self.E = np.matmul(self._P, self.E)
         return self._G
 
@@ -406,27 +407,33 @@ class LinkGenerator:
                 maps.append(self._step_linear(t))
             t1 = (k0 + c + 1) * dt
             E = self.E
-            if not np.einsum("bij,bij->", E, E) < bound2:  # screens NaN and the bound at once
+            flat = E.reshape(-1)
+            if not flat.dot(flat) < bound2:  # screens NaN and the bound at once
                 bad = np.flatnonzero(self.alive & generator_diverged(E[:, 0], E[:, 1]))
                 for b in bad.tolist():
                     self._fail(b, generator_divergence(t1, self.q_star[b] + E[b, 0]))
-            waiting = np.flatnonzero(self.alive & sched.waits[sched.index])
+            if self._waiting_key != (sched.switches, len(self.failures)):
+                self._waiting = np.flatnonzero(self.alive & sched.waits[sched.index])
+                self._waiting_key = (sched.switches, len(self.failures))
+            waiting = self._waiting
             if waiting.size:
                 trig[c, waiting] = sched.trigger_amplitude(E[waiting, 0], E[waiting, 1], t1, waiting,
                                                            self.per_mode)
-            if float(np.min(sched.next_check)) <= t1:
+            if sched.first_check <= t1:
                 pending = np.flatnonzero(self.alive & sched.pending(t1))
                 if pending.size:
                     _, failures = sched.advance(t1, trig[c, pending], pending)
                     for b, exc in failures.items():
                         self._fail(b, exc)
-            if not self.alive.all():
+            if self.failures:
                 # park dead systems at rest so that they stay finite (their results are discarded)
                 self.E[~self.alive] = 0.0
             states[c] = self.E
             phase[c] = sched.index
             if t1 >= sched.steady_after:
-                XI[c] = sched.target()
+                if self._target_key != sched.switches:
+                    self._target, self._target_key = sched.target(), sched.switches
+                XI[c] = self._target
             else:
                 XI[c], DXI[c], DDXI[c] = sched.xi(t1)
         if not self.general:

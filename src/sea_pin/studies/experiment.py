@@ -85,12 +85,26 @@ DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15, "ur5": 0.1, "panda": 0.
 #: Robots whose default seed direction is (1, 1): the paper excites along it (SPEC §9).
 LOCKSTEP_ROBOTS = ("paper-sim", "paper-hw")
 
-#: Laws an experiment file may name.
-LAWS = ("paper", "passive")
+def available_laws() -> tuple[str, ...]:
+    """Laws an experiment may name: "paper", "passive" and every module of :mod:`sea_pin.laws`
+    with a ``from_experiment(experiment)`` function (e.g. "nnm", "threshold").
+    """
+    import importlib
+    import pkgutil
+
+    from .. import laws
+
+    names = ["paper", "passive"]
+    for info in pkgutil.iter_modules(laws.__path__):
+        if info.name in names or info.name.startswith("_"):
+            continue
+        if hasattr(importlib.import_module(f"{laws.__name__}.{info.name}"), "from_experiment"):
+            names.append(info.name)
+    return tuple(names)
 
 #: Keys of an experiment file.
 EXPERIMENT_KEYS = ("robot", "law", "sea", "schedule", "seed", "duration", "substeps", "mode", "lambda0",
-                   "passive", "initial_q", "initial_theta", "feedforward")
+                   "passive", "initial_q", "initial_theta", "feedforward", "law_options")
 
 
 def unknown_keys(given: Any, known: Any, where: str) -> ConfigurationError | None:
@@ -111,7 +125,9 @@ class Experiment:
 
     Attributes:
         robot: Bundled name, a parameter/URDF file path, or a :class:`SeaRobot` itself.
-        law: "paper" (the paper's generator, filter and PD) or "passive" (the plant alone).
+        law: "paper" (the paper's generator, filter and PD), "passive" (the plant alone), or
+            another law of :func:`available_laws`.
+        law_options: Options of that law (the experiment file's ``[law_options]`` table).
         sea: Overrides of SEA parameters (keys of :data:`OVERRIDABLE`).
         schedule: Damping schedule (``None`` = the default excite-sustain-stop).
         seed: Initial velocity seed; ``None`` = along (1, ..., 1) for the paper's robots
@@ -140,6 +156,7 @@ class Experiment:
     initial_theta: tuple[float, ...] | None = None
     feedforward: str = "continuous"
     law: str = "paper"
+    law_options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         err = unknown_keys(self.sea, OVERRIDABLE, "[sea] overrides")
@@ -155,10 +172,14 @@ class Experiment:
             raise ConfigurationError(
                 f"feedforward={self.feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}"
             )
-        if self.law not in LAWS:
-            close = difflib.get_close_matches(str(self.law), LAWS, n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise ConfigurationError(f"law={self.law!r}{hint}: expected one of {list(LAWS)}")
+        if self.law not in ("paper", "passive"):
+            laws = available_laws()
+            if self.law not in laws:
+                close = difflib.get_close_matches(str(self.law), laws, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise ConfigurationError(f"law={self.law!r}{hint}: expected one of {list(laws)}")
+        if self.law_options and self.law in ("paper", "passive"):
+            raise ConfigurationError(f"law_options {sorted(self.law_options)} are not used by the {self.law} law")
         if self.passive and self.law != "passive":
             object.__setattr__(self, "law", "passive")
         object.__setattr__(self, "passive", self.law == "passive")
@@ -240,6 +261,8 @@ class Experiment:
         for key in ("initial_q", "initial_theta"):
             if getattr(self, key) is not None:
                 out[key] = list(getattr(self, key))
+        if self.law_options:
+            out["law_options"] = dict(self.law_options)
         return out
 
     def to_toml(self, path: str | Path) -> None:
@@ -294,10 +317,15 @@ class Experiment:
         return DampingSchedule.excite_sustain_stop(amplitude=amp)
 
     def make_law(self) -> Controller:
-        """The law this experiment runs."""
+        """The law this experiment runs (other laws: their module's ``from_experiment``)."""
         if self.passive:
             return Passive(self.initial_q, self.initial_theta)
-        return PaperLaw(self.resolved_schedule(), self.resolved_seed(), self.feedforward)
+        if self.law == "paper":
+            return PaperLaw(self.resolved_schedule(), self.resolved_seed(), self.feedforward)
+        import importlib
+
+        law: Controller = importlib.import_module(f"sea_pin.laws.{self.law}").from_experiment(self)
+        return law
 
 
 def parameters_block(robot: SeaRobot, experiment: Experiment, integrator: dict[str, Any]) -> dict[str, Any]:
