@@ -12,8 +12,8 @@ import argparse
 
 import numpy as np
 from pyinstrument import Profiler
-
 from sea_pin.engine.batch import run_batch
+
 from sea_pin.studies.experiment import Experiment, run_experiment
 from sea_pin.studies.sweep import grid_substeps
 

@@ -34,8 +34,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from baseline import run_baseline  # noqa: E402
 from sea_pin.engine.batch import run_batch  # noqa: E402
+
+from baseline import run_baseline  # noqa: E402
 from sea_pin.studies.experiment import Experiment, run_experiment  # noqa: E402
 from sea_pin.studies.sweep import grid_substeps, run_sweep  # noqa: E402
 

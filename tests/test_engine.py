@@ -37,24 +37,37 @@ TRACKING_KEYS = ("max_link_tracking_error", "max_motor_tracking_error")
 def test_simulate_numbers_unchanged(case):
     old = BEFORE["simulate"][case]
     s = run_experiment(Experiment(robot=old["robot"], sea={"stiffness": old["stiffness"]})).summary
-    for key in ("lambda0", "f0_hz", "alpha", "beta", "eigenvalue_variation", "motor_energy", "motor_energy_abs",
-                "motor_loop_margin", "sustain_amplitude", "max_amplitude"):
+    for key in (
+        "lambda0",
+        "f0_hz",
+        "alpha",
+        "beta",
+        "eigenvalue_variation",
+        "motor_energy",
+        "motor_energy_abs",
+        "motor_loop_margin",
+        "sustain_amplitude",
+        "max_amplitude",
+    ):
         assert s[key] == pytest.approx(old[key], rel=SAME_NUMBERS, abs=0), key
     for key in TRACKING_KEYS:
         assert s[key] == pytest.approx(old[key], rel=SAME_TRACKING, abs=0), key
     assert s["window"] == pytest.approx(old["window"], rel=SAME_NUMBERS)
     assert [p[0] for p in s["phases"]] == [p[0] for p in old["phases"]]
     assert np.array(s["phases"])[:, 1:].astype(float) == pytest.approx(
-        np.array(old["phases"])[:, 1:].astype(float), rel=SAME_NUMBERS)
+        np.array(old["phases"])[:, 1:].astype(float), rel=SAME_NUMBERS
+    )
     assert s["status"] == old["status"]
 
 
 def _sweep_schedule(max_duration=None):
-    return DampingSchedule((
-        Phase("excite", -0.42 / np.sqrt(2.0), until_amplitude=0.3, max_duration=max_duration),
-        Phase("sustain", 0.0, periods=3.0),
-        Phase("stop", 0.3),
-    ))
+    return DampingSchedule(
+        (
+            Phase("excite", -0.42 / np.sqrt(2.0), until_amplitude=0.3, max_duration=max_duration),
+            Phase("sustain", 0.0, periods=3.0),
+            Phase("stop", 0.3),
+        )
+    )
 
 
 def _law(schedule=None, feedforward="continuous"):
@@ -146,11 +159,17 @@ def test_plant_divergence_is_reported_at_its_step():
 def test_a_generator_failure_wins_over_an_earlier_plant_divergence():
     # the excite phase gives up at 0.3 s although the plant diverges at ~0.03 s
     robot = load_robot("paper-sim").replace(motor_inertia=[1e-3, 1e-3], kd=[10.0, 10.0])
-    schedule = DampingSchedule((Phase("excite", -0.05, until_amplitude=0.5, max_duration=0.3),
-                                Phase("sustain", 0.0, periods=2.0), Phase("stop", 0.3)))
+    schedule = DampingSchedule(
+        (
+            Phase("excite", -0.05, until_amplitude=0.5, max_duration=0.3),
+            Phase("sustain", 0.0, periods=2.0),
+            Phase("stop", 0.3),
+        )
+    )
     for chunk in (8, None):
-        out = simulate([robot, robot.with_stiffness([300.0, 300.0])], _law(schedule), 0.4, substeps=4,
-                       chunk=chunk)
+        out = simulate(
+            [robot, robot.with_stiffness([300.0, 300.0])], _law(schedule), 0.4, substeps=4, chunk=chunk
+        )
         assert out[0].status == "failed" and "waited" in out[0].reason
 
 
@@ -165,8 +184,9 @@ def test_generator_divergence_is_a_divergence_with_its_time():
 
 def test_points_failing_in_set_up_do_not_stop_the_batch():
     # a 0.15 s sustain phase is shorter than the quarter-period ramp of the soft point only
-    schedule = DampingSchedule((Phase("excite", -0.3, until_amplitude=0.1),
-                                Phase("sustain", 0.0, duration=0.15), Phase("stop", 0.3)))
+    schedule = DampingSchedule(
+        (Phase("excite", -0.3, until_amplitude=0.1), Phase("sustain", 0.0, duration=0.15), Phase("stop", 0.3))
+    )
     sim = load_robot("paper-sim")
     out = simulate([sim, sim.with_stiffness([60.0, 60.0])], _law(schedule), 3.0, substeps=4)
     assert [r.status for r in out] == ["ok", "failed"]
@@ -176,8 +196,12 @@ def test_points_failing_in_set_up_do_not_stop_the_batch():
     # ur5 with a stiffness that cannot hold q* against gravity fails in shaping
     ur5 = load_robot("ur5")
     k0 = ur5.params.stiffness
-    ur = simulate([ur5, ur5.with_stiffness(0.01 * k0)], PaperLaw(DampingSchedule.excite_sustain_stop(amplitude=0.1)),
-                  0.3, substeps=4)
+    ur = simulate(
+        [ur5, ur5.with_stiffness(0.01 * k0)],
+        PaperLaw(DampingSchedule.excite_sustain_stop(amplitude=0.1)),
+        0.3,
+        substeps=4,
+    )
     assert [r.status for r in ur] == ["incomplete", "failed"]
     assert "cannot be held" in ur[1].reason
 
@@ -192,8 +216,13 @@ def test_explicit_lambda0_is_used():
 @pytest.mark.parametrize("damping", [[8.0, 0.0], [8.0, 3.2]])
 def test_per_mode_and_algebraic_filters_are_batch_independent(damping):
     sim = load_robot("paper-sim").replace(damping=damping)
-    per_mode = DampingSchedule((Phase("excite", (-0.3, 0.1), until_amplitude=0.1),
-                                Phase("sustain", (0.0, 0.1), periods=2), Phase("stop", 0.3)))
+    per_mode = DampingSchedule(
+        (
+            Phase("excite", (-0.3, 0.1), until_amplitude=0.1),
+            Phase("sustain", (0.0, 0.1), periods=2),
+            Phase("stop", 0.3),
+        )
+    )
     schedule = per_mode if damping[1] > 0 else _sweep_schedule()
     robots = [sim, sim.with_stiffness([300.0, 500.0])]
     batch = simulate(robots, PaperLaw(schedule), 3.0, substeps=4)

@@ -21,6 +21,7 @@ net motor work = Delta(kinetic + spring + gravity energy) + int (dtheta - dq)^T 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -29,8 +30,9 @@ import numpy as np
 from .._validation import FloatArray
 
 
-def motor_current(tau_m: FloatArray, gear_ratio: FloatArray, torque_constant: FloatArray,
-                  efficiency: FloatArray) -> FloatArray:
+def motor_current(
+    tau_m: FloatArray, gear_ratio: FloatArray, torque_constant: FloatArray, efficiency: FloatArray
+) -> FloatArray:
     """Winding current i = tau_m / (G k_t eta) [A] for link-side torques tau_m [Nm]."""
     return tau_m / (gear_ratio * torque_constant * efficiency)
 
@@ -45,8 +47,9 @@ def mechanical_power(tau_m: FloatArray, dtheta: FloatArray) -> FloatArray:
     return tau_m * dtheta
 
 
-def electrical_power(tau_m: FloatArray, dtheta: FloatArray, current: FloatArray, resistance: FloatArray,
-                     efficiency: FloatArray) -> FloatArray:
+def electrical_power(
+    tau_m: FloatArray, dtheta: FloatArray, current: FloatArray, resistance: FloatArray, efficiency: FloatArray
+) -> FloatArray:
     """Electrical power R i^2 + tau_m dtheta / eta [W] per joint."""
     return copper_loss(current, resistance) + mechanical_power(tau_m, dtheta) / efficiency
 
@@ -57,8 +60,9 @@ def damping_power(dq: FloatArray, dtheta: FloatArray, damping: FloatArray) -> Fl
     return damping * rel * rel
 
 
-def rigid_torque(rnea: Any, q: FloatArray, dq: FloatArray, ddq: FloatArray, motor_inertia: FloatArray
-                 ) -> FloatArray:
+def rigid_torque(
+    rnea: Any, q: FloatArray, dq: FloatArray, ddq: FloatArray, motor_inertia: FloatArray
+) -> FloatArray:
     """Motor torque of the rigid robot along a link trajectory, RNEA(q, dq, ddq) + B ddq [Nm]."""
     return rnea(q, dq, ddq) + motor_inertia * ddq
 
@@ -108,18 +112,31 @@ class EnergyReport:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for JSON): ``{"elastic": {...}, "rigid": {...}, ...}``."""
-        return {"elastic": self.elastic.to_dict(), "rigid": self.rigid.to_dict(), "cycles": self.cycles,
-                "net_work": self.net_work, "damping_loss": self.damping_loss}
+        return {
+            "elastic": self.elastic.to_dict(),
+            "rigid": self.rigid.to_dict(),
+            "cycles": self.cycles,
+            "net_work": self.net_work,
+            "damping_loss": self.damping_loss,
+        }
 
 
-def energy_block(positive: float, net: float, copper: float, electrical: float, peak_power: float,
-                 peak_torque: float, cycles: float) -> EnergyBlock:
-    """An :class:`EnergyBlock` from window integrals [J] and peaks, per cycle."""
+def energy_block(
+    integrals: Sequence[float], peak_power: float, peak_torque: float, cycles: float
+) -> EnergyBlock:
+    """An :class:`EnergyBlock` from the window integrals [J] and the peaks.
+
+    Args:
+        integrals: (positive work, net work, copper loss, electrical energy) over the window [J].
+        peak_power: Largest total mechanical power [W].
+        peak_torque: Largest |tau_m,i| [Nm].
+        cycles: Oscillation periods in the window.
+    """
     c = cycles if cycles > 0 else float("nan")
-    return EnergyBlock(positive / c, net / c, copper / c, electrical / c, float(peak_power), float(peak_torque))
+    positive, net, copper, electrical = (float(x) / c for x in integrals)
+    return EnergyBlock(positive, net, copper, electrical, float(peak_power), float(peak_torque))
 
 
 def stage_weights(h: float) -> FloatArray:
     """RK4 quadrature weights h/6 (1, 2, 2, 1) of a step's four stages [s]."""
     return np.array([1.0, 2.0, 2.0, 1.0]) * (h / 6.0)
-

@@ -38,8 +38,9 @@ DIVERGENCE_BOUND = 1e6
 AbaFunction = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
 
 
-def spring_torque(q: FloatArray, dq: FloatArray, theta: FloatArray, dtheta: FloatArray,
-                  K: FloatArray, D: FloatArray) -> FloatArray:
+def spring_torque(
+    q: FloatArray, dq: FloatArray, theta: FloatArray, dtheta: FloatArray, K: FloatArray, D: FloatArray
+) -> FloatArray:
     """Joint torque the springs transmit, tau = K (theta - q) + D (dtheta - dq) [Nm] (eq. 15)."""
     return K * (theta - q) + D * (dtheta - dq)
 
@@ -157,8 +158,9 @@ class AffineRK4:
             tau = spring_torque(q, dq, th, dth, Kc, Dc)
             stage_rows.append(np.concatenate((q, dq, tau, dth), axis=1)[:, :, : (7 + j) * n])
             u = u_rows[u_of_stage[j]]
-            return np.concatenate((dq, np.broadcast_to(a_rows[j], dq.shape), dth,
-                                   motor_acceleration(u, tau, Bc)), axis=1)
+            return np.concatenate(
+                (dq, np.broadcast_to(a_rows[j], dq.shape), dth, motor_acceleration(u, tau, Bc)), axis=1
+            )
 
         X = np.broadcast_to(basis[: 4 * n], (nb, 4 * n, size))
         out = rk4_step(X, self.h, rate)
@@ -184,10 +186,15 @@ class AffineRK4:
         n = self.n
         self.record = np.zeros((steps, 4, self.nb, 5 * n))
         if self.nb == 1:
-            self._views = [[(W, known, a, z[: 4 * n], z[:n], z[n : 2 * n], z[2 * n : 3 * n])
-                            for W, known, a, z in zip(self._W1, self._known1, self._a1, self.record[j, :, 0],
-                                                      strict=True)]
-                           for j in range(steps)]
+            self._views = [
+                [
+                    (W, known, a, z[: 4 * n], z[:n], z[n : 2 * n], z[2 * n : 3 * n])
+                    for W, known, a, z in zip(
+                        self._W1, self._known1, self._a1, self.record[j, :, 0], strict=True
+                    )
+                ]
+                for j in range(steps)
+            ]
             self._acc0 = self.record[0, 0, 0, 4 * n :]
 
     def __call__(self, x: FloatArray, u: FloatArray) -> FloatArray:

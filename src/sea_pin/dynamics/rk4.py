@@ -22,12 +22,12 @@ from typing import Any
 STAGE_TIMES = (0.0, 0.5, 0.5, 1.0)
 
 
-def rk4_step(x: Any, h: float, rate: Callable[[int, Any], Any]) -> Any:
+def rk4_step(x: Any, h: Any, rate: Callable[[int, Any], Any]) -> Any:
     """One classical RK4 step of length h.
 
     Args:
         x: State at the step's start (array, or a coefficient matrix of it).
-        h: Step [s].
+        h: Step [s] (a float, or an array broadcasting against x: one step per system).
         rate: ``rate(j, y_j)`` -> the derivative k_j at stage j = 0..3, evaluated at the
             stage time t + STAGE_TIMES[j] h (the caller knows t).
 

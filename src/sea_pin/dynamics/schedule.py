@@ -26,12 +26,12 @@ def smoothstep5(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
 
     Value, slope and curvature are continuous at both ends (C^2); s is clipped to [0, 1].
     """
-    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-    s2 = s * s
+    u: FloatArray = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    u2 = u * u
     return (
-        s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
-        30.0 * s2 * (1.0 - s) * (1.0 - s),
-        60.0 * s * (1.0 - s) * (1.0 - 2.0 * s),
+        u2 * u * (10.0 - 15.0 * u + 6.0 * u2),
+        30.0 * u2 * (1.0 - u) * (1.0 - u),
+        60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
     )
 
 
@@ -273,7 +273,8 @@ class ScheduleState:
         #: Oscillation period 2 pi / sqrt(lambda0) [s], (B,).
         self.period = 2.0 * np.pi / np.sqrt(lambda0)
         #: Ramp time [s], (B,).
-        self.ramp = self.period / 4.0 if schedule.transition is None else np.full(nb, float(schedule.transition))
+        quarter = self.period / 4.0
+        self.ramp = quarter if schedule.transition is None else np.full(nb, float(schedule.transition))
         self.index = np.zeros(nb, dtype=np.int64)
         self.switch = np.zeros(nb)
         self.has_from = np.zeros(nb, dtype=bool)

@@ -4,5 +4,13 @@ from .backend import Backend
 from .loop import Checkpoint, Engine, auto_substeps, make_systems, simulate
 from .results import RunResult, Trajectory
 
-__all__ = ["Backend", "Checkpoint", "Engine", "RunResult", "Trajectory", "auto_substeps", "make_systems",
-           "simulate"]
+__all__ = [
+    "Backend",
+    "Checkpoint",
+    "Engine",
+    "RunResult",
+    "Trajectory",
+    "auto_substeps",
+    "make_systems",
+    "simulate",
+]

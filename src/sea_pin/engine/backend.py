@@ -88,8 +88,14 @@ class Backend:
             return pin.aba(self.model, self._data[0], q[0], dq[0], tau[0], pin.Convention.WORLD)[None]
         out = np.empty(q.shape)
         if self.shared:
-            pin.abaInParallel(self.threads, self._pools[0], np.ascontiguousarray(q).T,
-                              np.ascontiguousarray(dq).T, np.ascontiguousarray(tau).T, out.T)
+            pin.abaInParallel(
+                self.threads,
+                self._pools[0],
+                np.ascontiguousarray(q).T,
+                np.ascontiguousarray(dq).T,
+                np.ascontiguousarray(tau).T,
+                out.T,
+            )
             return out
         for (model, idx), data in zip(self.groups, self._data, strict=True):
             for b in idx.tolist():
@@ -109,7 +115,9 @@ class Backend:
         return single
 
     # ------------------------------------------------------------------ chunk-level calls
-    def rnea(self, q: FloatArray, v: FloatArray, a: FloatArray, systems: np.ndarray | None = None) -> FloatArray:
+    def rnea(
+        self, q: FloatArray, v: FloatArray, a: FloatArray, systems: np.ndarray | None = None
+    ) -> FloatArray:
         """Inverse dynamics M(q) a + c(q, v) + g(q) [Nm] for arrays (..., n) of any leading shape.
 
         One ``rneaInParallel`` call per distinct model. When systems have different models,
@@ -134,8 +142,14 @@ class Backend:
     def _rnea(self, pool: pin.ModelPool, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
         cols = int(np.prod(q.shape[:-1]))
         out = np.empty((cols, self.n))
-        pin.rneaInParallel(self.threads, pool, q.reshape(cols, self.n).T, v.reshape(cols, self.n).T,
-                           a.reshape(cols, self.n).T, out.T)
+        pin.rneaInParallel(
+            self.threads,
+            pool,
+            q.reshape(cols, self.n).T,
+            v.reshape(cols, self.n).T,
+            a.reshape(cols, self.n).T,
+            out.T,
+        )
         return out
 
     def mass(self, q: FloatArray, systems: np.ndarray | None = None) -> FloatArray:

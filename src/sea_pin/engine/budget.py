@@ -63,7 +63,8 @@ def samples(duration: float, dt: float) -> int:
     if steps > limits().work:
         raise ConfigurationError(
             f"duration={duration:g} s is {steps:.3g} controller samples at {1 / dt:g} Hz, above the "
-            f"work limit of {limits().work:.3g} steps; choose a shorter duration (or raise SEA_PIN_MAX_WORK)")
+            f"work limit of {limits().work:.3g} steps; choose a shorter duration (or raise SEA_PIN_MAX_WORK)"
+        )
     return max(1, int(round(steps)))
 
 
@@ -79,7 +80,8 @@ def check_work(what: str, steps: float, fix: str) -> None:
     if not steps <= limit:
         raise ConfigurationError(
             f"{what} needs {steps:.3g} RK4 steps, above the work limit of {limit:.3g}; {fix} "
-            "(or raise SEA_PIN_MAX_WORK)")
+            "(or raise SEA_PIN_MAX_WORK)"
+        )
 
 
 def check_memory(what: str, nbytes: float, fix: str) -> None:
@@ -88,4 +90,5 @@ def check_memory(what: str, nbytes: float, fix: str) -> None:
     if not nbytes <= limit:
         raise ConfigurationError(
             f"{what} would keep {nbytes / 1024**2:.3g} MiB of time series, above the limit of "
-            f"{limit / 1024**2:.3g} MiB; {fix} (or raise SEA_PIN_MAX_MEMORY)")
+            f"{limit / 1024**2:.3g} MiB; {fix} (or raise SEA_PIN_MAX_MEMORY)"
+        )

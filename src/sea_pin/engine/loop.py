@@ -113,10 +113,17 @@ def _robots(robots: SeaRobot | Sequence[SeaRobot], name: str) -> tuple[SeaRobot,
     return out
 
 
-def make_systems(robots: SeaRobot | Sequence[SeaRobot], duration: float, *,
-                 models: SeaRobot | Sequence[SeaRobot] | None = None, substeps: int | None = None,
-                 mode: int = 0, lambda0: float | None = None, keep: bool = False,
-                 threads: int | None = None) -> Systems:
+def make_systems(
+    robots: SeaRobot | Sequence[SeaRobot],
+    duration: float,
+    *,
+    models: SeaRobot | Sequence[SeaRobot] | None = None,
+    substeps: int | None = None,
+    mode: int = 0,
+    lambda0: float | None = None,
+    keep: bool = False,
+    threads: int | None = None,
+) -> Systems:
     """The batch a law controls, after checking that the run is sane and affordable.
 
     See :func:`simulate` for the arguments.
@@ -128,13 +135,16 @@ def make_systems(robots: SeaRobot | Sequence[SeaRobot], duration: float, *,
     plant = _robots(robots, "robots")
     nominal = plant if models is None else _robots(models, "models")
     if len(nominal) != len(plant):
-        raise ConfigurationError(f"{len(plant)} plant robots but {len(nominal)} models; give one model per robot")
+        raise ConfigurationError(
+            f"{len(plant)} plant robots but {len(nominal)} models; give one model per robot"
+        )
     n = plant[0].n
     dts = {r.params.dt for r in plant + nominal}
     if any(r.n != n for r in plant + nominal) or len(dts) > 1:
         raise ConfigurationError(
             "the systems of a batch need the same joints and controller rate; got "
-            f"{sorted({r.n for r in plant + nominal})} joints and rates {sorted(1 / d for d in dts)} Hz")
+            f"{sorted({r.n for r in plant + nominal})} joints and rates {sorted(1 / d for d in dts)} Hz"
+        )
     dt = dts.pop()
     steps = samples(duration, dt)
     nb = len(plant)
@@ -145,28 +155,53 @@ def make_systems(robots: SeaRobot | Sequence[SeaRobot], duration: float, *,
             raise ConfigurationError(
                 f"the plant's fastest linearised mode is {w:.3g} rad/s: at {1 / dt:g} Hz that needs "
                 f"{needed:.3g} RK4 substeps per sample; check the stiffness "
-                f"{plant[0].params.stiffness.tolist()} Nm/rad and motor inertia, or give substeps explicitly")
+                f"{plant[0].params.stiffness.tolist()} Nm/rad and motor inertia, or give substeps explicitly"
+            )
         substeps = int(needed)
     elif int(substeps) != substeps or substeps < 1:
         raise ConfigurationError(f"substeps={substeps!r} must be a positive integer")
     substeps = int(substeps)
-    check_work(f"the plant of {nb} run(s) x {steps + 1} samples x {substeps} RK4 substeps",
-               float(nb) * steps * substeps,
-               "shorten the run, coarsen the grid, or lower the stiffness / give fewer --substeps")
+    check_work(
+        f"the plant of {nb} run(s) x {steps + 1} samples x {substeps} RK4 substeps",
+        float(nb) * steps * substeps,
+        "shorten the run, coarsen the grid, or lower the stiffness / give fewer --substeps",
+    )
     if keep:
-        check_memory(f"{nb} run(s) of {steps + 1} samples x {n} joints", float(nb) * (steps + 1) * n * KEPT_BYTES,
-                     "shorten the run or keep no time series")
+        check_memory(
+            f"{nb} run(s) of {steps + 1} samples x {n} joints",
+            float(nb) * (steps + 1) * n * KEPT_BYTES,
+            "shorten the run or keep no time series",
+        )
     shapings, errors = Systems.shape(nominal, mode=mode, lambda0=lambda0)
     backend = Backend([r.model for r in nominal], threads)
-    return Systems(robots=plant, models=nominal, shapings=shapings, dt=dt, substeps=substeps, steps=steps,
-                   backend=backend, setup_errors=errors, keep=keep)
+    return Systems(
+        robots=plant,
+        models=nominal,
+        shapings=shapings,
+        dt=dt,
+        substeps=substeps,
+        steps=steps,
+        backend=backend,
+        setup_errors=errors,
+        keep=keep,
+    )
 
 
-def simulate(robots: SeaRobot | Sequence[SeaRobot], law: Controller, duration: float, *,
-             models: SeaRobot | Sequence[SeaRobot] | None = None, substeps: int | None = None,
-             mode: int = 0, lambda0: float | None = None, keep: bool | None = None,
-             chunk: int | None = None, threads: int | None = None, checkpoint: Checkpoint | None = None,
-             progress: Callable[[float], None] | None = None) -> Any:
+def simulate(
+    robots: SeaRobot | Sequence[SeaRobot],
+    law: Controller,
+    duration: float,
+    *,
+    models: SeaRobot | Sequence[SeaRobot] | None = None,
+    substeps: int | None = None,
+    mode: int = 0,
+    lambda0: float | None = None,
+    keep: bool | None = None,
+    chunk: int | None = None,
+    threads: int | None = None,
+    checkpoint: Checkpoint | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Any:
     """Run a law on one robot or on a batch of robots (same model, any SEA parameters).
 
     Args:
@@ -190,8 +225,16 @@ def simulate(robots: SeaRobot | Sequence[SeaRobot], law: Controller, duration: f
     """
     single = isinstance(robots, SeaRobot)
     keep = single if keep is None else bool(keep)
-    systems = make_systems(robots, duration, models=models, substeps=substeps, mode=mode, lambda0=lambda0,
-                           keep=keep, threads=threads)
+    systems = make_systems(
+        robots,
+        duration,
+        models=models,
+        substeps=substeps,
+        mode=mode,
+        lambda0=lambda0,
+        keep=keep,
+        threads=threads,
+    )
     results = Engine(systems, law, chunk=chunk, threads=threads).run(checkpoint=checkpoint, progress=progress)
     return results[0] if single else results
 
@@ -206,8 +249,9 @@ class Engine:
         threads: Pinocchio threads of the plant's backend.
     """
 
-    def __init__(self, systems: Systems, law: Controller, *, chunk: int | None = None,
-                 threads: int | None = None) -> None:
+    def __init__(
+        self, systems: Systems, law: Controller, *, chunk: int | None = None, threads: int | None = None
+    ) -> None:
         self.systems, self.law = systems, law
         nb, n = systems.nb, systems.n
         self.n, self.nb = n, nb
@@ -217,34 +261,65 @@ class Engine:
             raise ParameterError(f"chunk={chunk!r} must be a positive integer")
         self.chunk = int(chunk)
         models = [r.model for r in systems.robots]
-        self.backend = (systems.backend if tuple(r.model for r in systems.models) == tuple(models)
-                        else Backend(models, threads))
+        self.backend = (
+            systems.backend
+            if tuple(r.model for r in systems.models) == tuple(models)
+            else Backend(models, threads)
+        )
         plant = systems.robots
 
         def stack(name: str) -> FloatArray:
             return np.stack([np.asarray(getattr(r.params, name), float) for r in plant])
 
-        self.step = AffineRK4(stack("stiffness"), stack("damping"), stack("motor_inertia"),
-                              systems.dt / systems.substeps, self.backend.plant_aba())
+        self.step = AffineRK4(
+            stack("stiffness"),
+            stack("damping"),
+            stack("motor_inertia"),
+            systems.dt / systems.substeps,
+            self.backend.plant_aba(),
+        )
         K_eff = np.stack([s.K_eff if s is not None else np.eye(n) for s in systems.shapings])
         lam = np.where(np.isfinite(systems.lambda0), systems.lambda0, 1.0)
-        self.acc = Accumulator(n, stack("stiffness"), K_eff, lam, stack("deflection_limit"),
-                               stack("torque_limit"), plant[0].joint_range, systems.backend.mass, systems.keep)
+        self.acc = Accumulator(
+            n,
+            stack("stiffness"),
+            K_eff,
+            lam,
+            stack("deflection_limit"),
+            stack("torque_limit"),
+            plant[0].joint_range,
+            systems.backend.mass,
+            systems.keep,
+        )
         self.K, self.D = stack("stiffness"), stack("damping")
         self.energy = EnergyAccumulator(
-            {k: stack(k) for k in ("gear_ratio", "torque_constant", "gearbox_efficiency", "winding_resistance",
-                                   "damping", "motor_inertia")},
-            2.0 * np.pi / np.sqrt(lam), self.backend.rnea)
+            {
+                k: stack(k)
+                for k in (
+                    "gear_ratio",
+                    "torque_constant",
+                    "gearbox_efficiency",
+                    "winding_resistance",
+                    "damping",
+                    "motor_inertia",
+                )
+            },
+            2.0 * np.pi / np.sqrt(lam),
+            self.backend.rnea,
+        )
 
-    def run(self, *, checkpoint: Checkpoint | None = None, progress: Callable[[float], None] | None = None
-            ) -> list[RunResult]:
+    def run(
+        self, *, checkpoint: Checkpoint | None = None, progress: Callable[[float], None] | None = None
+    ) -> list[RunResult]:
         """Integrate the whole run and return one record per system."""
         s, law, n, nb = self.systems, self.law, self.n, self.nb
-        T, dt, S = s.steps + 1, s.dt, s.substeps
+        T, dt = s.steps + 1, s.dt
         x = np.array(law.start(s), dtype=float)
         if x.shape != (nb, 4 * n):
-            raise ConfigurationError(f"{type(law).__name__}.start returned states of shape {x.shape}, "
-                                     f"expected ({nb}, {4 * n}) (q, dq, theta, dtheta per system)")
+            raise ConfigurationError(
+                f"{type(law).__name__}.start returned states of shape {x.shape}, "
+                f"expected ({nb}, {4 * n}) (q, dq, theta, dtheta per system)"
+            )
         self.x0 = x.copy()
         self.rest = np.array(self.x0)
         alive = np.ones(nb, dtype=bool)
@@ -269,15 +344,31 @@ class Engine:
                 if progress is not None:
                     progress((min(k1, T - 1) - k0) * dt * nb)
                 if checkpoint is not None and k1 < T and time.monotonic() - last_save >= checkpoint.every:
-                    checkpoint.save({"k": k1, "x": x, "alive": alive, "plant_errors": plant_errors,
-                                     "kept": kept, "law": law.state_dict(), "acc": self.acc.state_dict(),
-                                     "energy": self.energy.state_dict(),
-                                     "x0": self.x0})
+                    checkpoint.save(
+                        {
+                            "k": k1,
+                            "x": x,
+                            "alive": alive,
+                            "plant_errors": plant_errors,
+                            "kept": kept,
+                            "law": law.state_dict(),
+                            "acc": self.acc.state_dict(),
+                            "energy": self.energy.state_dict(),
+                            "x0": self.x0,
+                        }
+                    )
                     last_save = time.monotonic()
         return [self._result(b, x, plant_errors, kept) for b in range(nb)]
 
-    def _chunk(self, k0: int, k1: int, x: FloatArray, alive: np.ndarray, plant_errors: dict[int, SeaPinError],
-               kept: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
+    def _chunk(
+        self,
+        k0: int,
+        k1: int,
+        x: FloatArray,
+        alive: np.ndarray,
+        plant_errors: dict[int, SeaPinError],
+        kept: list[tuple[FloatArray, FloatArray]],
+    ) -> FloatArray:
         s, law, n = self.systems, self.law, self.n
         T, dt, S = s.steps + 1, s.dt, s.substeps
         law.prepare(k0, k1)
@@ -326,31 +417,57 @@ class Engine:
         self.energy.update(t, dt, dt / S, q, dq, record, UU, min(k1, T - 1) - k0, law.window, last)
         return x
 
-    def _result(self, b: int, x: FloatArray, plant_errors: dict[int, SeaPinError],
-                kept: list[tuple[FloatArray, FloatArray]]) -> RunResult:
+    def _result(
+        self,
+        b: int,
+        x: FloatArray,
+        plant_errors: dict[int, SeaPinError],
+        kept: list[tuple[FloatArray, FloatArray]],
+    ) -> RunResult:
         s, law, n = self.systems, self.law, self.n
         robot, model, shaping = s.robots[b], s.models[b], s.shapings[b]
         lam = shaping.lambda0 if shaping is not None else float("nan")
-        margin = (motor_loop_margin(model.params.kp, model.params.motor_inertia, float(shaping.eigenvalues[-1]))
-                  if shaping is not None else np.array([]))
-        common: dict[str, Any] = {"robot": robot.name, "law": law.name, "stiffness": robot.params.stiffness,
-                                  "lambda0": lam, "motor_loop_margin": margin}
+        margin = (
+            motor_loop_margin(model.params.kp, model.params.motor_inertia, float(shaping.eigenvalues[-1]))
+            if shaping is not None
+            else np.array([])
+        )
+        common: dict[str, Any] = {
+            "robot": robot.name,
+            "law": law.name,
+            "stiffness": robot.params.stiffness,
+            "lambda0": lam,
+            "motor_loop_margin": margin,
+        }
         err = law.failures.get(b) or plant_errors.get(b)
         if err is not None:
             status = "diverged" if isinstance(err, DivergenceError) else "failed"
-            return RunResult(status=status, reason=f"{type(err).__name__}: {err}", metrics=None, limits=(),
-                             phases=(), max_amplitude=None, sustain_amplitude=None, final_state=np.array([]),
-                             error=err, **common)
+            return RunResult(
+                status=status,
+                reason=f"{type(err).__name__}: {err}",
+                metrics=None,
+                limits=(),
+                phases=(),
+                max_amplitude=None,
+                sustain_amplitude=None,
+                final_state=np.array([]),
+                error=err,
+                **common,
+            )
         window = law.window[b]
-        metrics = self.acc.metrics(b, (float(window[0]), float(window[1]))) if np.all(np.isfinite(window)) else None
+        metrics = (
+            self.acc.metrics(b, (float(window[0]), float(window[1]))) if np.all(np.isfinite(window)) else None
+        )
         limits = self.acc.limit_checks(b)
         if metrics is None:
             status = "incomplete"
             if not np.all(np.isfinite(window)):
                 reason = getattr(law, "unfinished", lambda b: "the run ended before its evaluation window")(b)
             else:
-                reason = (f"evaluation window ({window[0]:.4g}, {window[1]:.4g}) s holds fewer than two "
-                          "samples; lengthen the sustain phase or the run")
+                reason = (
+                    f"evaluation window ({window[0]:.4g}, {window[1]:.4g}) s holds fewer than two "
+                    "samples; lengthen the sustain phase or the run"
+                )
         else:
             exceeded = [c.name for c in limits if c.exceeded]
             status = "limit" if exceeded else "ok"
@@ -363,14 +480,32 @@ class Engine:
             TM = np.concatenate([t for _, t in kept])[:, b]
             series = self.acc.series()
             desired = law.desired_trajectory(b) if hasattr(law, "desired_trajectory") else None
-            trajectory = Trajectory(t=np.arange(len(XS)) * s.dt, q=XS[:, :n], dq=XS[:, n : 2 * n],
-                                    theta=XS[:, 2 * n : 3 * n], dtheta=XS[:, 3 * n :], tau_m=TM,
-                                    lambda1=series[:, b] if series is not None else np.array([]), desired=desired)
-        return RunResult(status=status, reason=reason, metrics=metrics, limits=limits,
-                         phases=tuple(law.phases(b)), max_amplitude=max_amp, sustain_amplitude=sustain_amp,
-                         final_state=np.array(x[b]), energy_initial=robot.total_energy(*_split(self.x0[b], n)),
-                         energy_final=robot.total_energy(*_split(x[b], n)), info=law.info(b), energy=energy,
-                         trajectory=trajectory, **common)
+            trajectory = Trajectory(
+                t=np.arange(len(XS)) * s.dt,
+                q=XS[:, :n],
+                dq=XS[:, n : 2 * n],
+                theta=XS[:, 2 * n : 3 * n],
+                dtheta=XS[:, 3 * n :],
+                tau_m=TM,
+                lambda1=series[:, b] if series is not None else np.array([]),
+                desired=desired,
+            )
+        return RunResult(
+            status=status,
+            reason=reason,
+            metrics=metrics,
+            limits=limits,
+            phases=tuple(law.phases(b)),
+            max_amplitude=max_amp,
+            sustain_amplitude=sustain_amp,
+            final_state=np.array(x[b]),
+            energy_initial=robot.total_energy(*_split(self.x0[b], n)),
+            energy_final=robot.total_energy(*_split(x[b], n)),
+            info=law.info(b),
+            energy=energy,
+            trajectory=trajectory,
+            **common,
+        )
 
 
 def _split(x: FloatArray, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

@@ -116,7 +116,7 @@ def stiffness_embodiment(t: ArrayLike, K: ArrayLike, K_d: ArrayLike) -> float:
     K = np.asarray(K, float)
     K = np.diag(K) if K.ndim == 1 else K
     norm = float(np.linalg.norm(K))
-    return _integral(t, stiffness_gap(K, K_d)) / (norm * float(t[-1] - t[0]))
+    return _integral(t, stiffness_gap(K, np.asarray(K_d, float))) / (norm * float(t[-1] - t[0]))
 
 
 def eigenvalue_variation(lambda1: ArrayLike, lambda0: float) -> float:
@@ -156,11 +156,16 @@ class Metrics:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for JSON)."""
-        return {"alpha": self.alpha, "beta": self.beta, "eigenvalue_variation": self.eigenvalue_variation,
-                "max_link_tracking_error": self.max_link_tracking_error,
-                "max_motor_tracking_error": self.max_motor_tracking_error,
-                "motor_energy": self.motor_energy, "motor_energy_abs": self.motor_energy_abs,
-                "window": list(self.window)}
+        return {
+            "alpha": self.alpha,
+            "beta": self.beta,
+            "eigenvalue_variation": self.eigenvalue_variation,
+            "max_link_tracking_error": self.max_link_tracking_error,
+            "max_motor_tracking_error": self.max_motor_tracking_error,
+            "motor_energy": self.motor_energy,
+            "motor_energy_abs": self.motor_energy_abs,
+            "window": list(self.window),
+        }
 
 
 @dataclass(frozen=True)
@@ -190,8 +195,13 @@ class LimitCheck:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for JSON)."""
-        out: dict[str, Any] = {"max": list(self.high), "limit": list(self.limit), "exceeded": self.exceeded,
-                               "first_time": self.first_time, "joints": list(self.joints)}
+        out: dict[str, Any] = {
+            "max": list(self.high),
+            "limit": list(self.limit),
+            "exceeded": self.exceeded,
+            "first_time": self.first_time,
+            "joints": list(self.joints),
+        }
         if self.low is not None:
             out["min"] = list(self.low)
         return out
@@ -216,9 +226,18 @@ class Accumulator:
         keep: Also keep the lambda_1(q(t)) series.
     """
 
-    def __init__(self, n: int, K: FloatArray, K_eff: FloatArray, lambda0: FloatArray,
-                 deflection_limit: FloatArray, torque_limit: FloatArray, joint_range: FloatArray,
-                 mass: Any, keep: bool) -> None:
+    def __init__(
+        self,
+        n: int,
+        K: FloatArray,
+        K_eff: FloatArray,
+        lambda0: FloatArray,
+        deflection_limit: FloatArray,
+        torque_limit: FloatArray,
+        joint_range: FloatArray,
+        mass: Any,
+        keep: bool,
+    ) -> None:
         nb = len(lambda0)
         self.n, self.nb = n, nb
         self.K, self.K_eff, self.lambda0 = K, K_eff, lambda0
@@ -242,8 +261,18 @@ class Accumulator:
         self.over = {k: np.zeros((nb, n), dtype=bool) for k in self.first}
         self.lambda1: list[FloatArray] = []
 
-    def update(self, t: FloatArray, dt: float, q: FloatArray, dq: FloatArray, theta: FloatArray,
-               dtheta: FloatArray, tau_m: FloatArray, window: FloatArray, reference: Any) -> None:
+    def update(
+        self,
+        t: FloatArray,
+        dt: float,
+        q: FloatArray,
+        dq: FloatArray,
+        theta: FloatArray,
+        dtheta: FloatArray,
+        tau_m: FloatArray,
+        window: FloatArray,
+        reference: Any,
+    ) -> None:
         """Add the samples t (C,) of a chunk (sample period dt [s]): states, torques (C, B, n).
 
         ``window`` (B, 2) is each system's evaluation window (NaN while unknown); samples within
@@ -251,8 +280,11 @@ class Accumulator:
         """
         C = len(t)
         tt = t[:, None]
-        in_w = np.isfinite(window[:, 0])[None] & (tt >= window[None, :, 0] - 0.5 * dt) \
+        in_w = (
+            np.isfinite(window[:, 0])[None]
+            & (tt >= window[None, :, 0] - 0.5 * dt)
             & (tt <= window[None, :, 1] + 0.5 * dt)
+        )
         self.alpha_num.add(t, speed(dq), in_w)
         self.alpha_den.add(t, speed(dtheta), in_w)
         p = motor_power(tau_m, dtheta)
@@ -260,8 +292,9 @@ class Accumulator:
         self.energy_abs.add(t, np.abs(p))
         # eigenvalue variation (measured q) and beta (reference q_d, else measured q)
         if self.keep:
-            M_all = self.mass(q.reshape(-1, self.n), np.tile(np.arange(self.nb), C)).reshape(C, self.nb, self.n,
-                                                                                             self.n)
+            M_all = self.mass(q.reshape(-1, self.n), np.tile(np.arange(self.nb), C)).reshape(
+                C, self.nb, self.n, self.n
+            )
             l1 = first_eigenvalue_batch(self.K_eff[None], M_all)
             self.lambda1.append(l1)
         cs, bs = np.nonzero(in_w)
@@ -288,16 +321,21 @@ class Accumulator:
                 gap[cs, bs] = stiffness_gap(K, self.lambda0[bs, None, None] * Md)
             self.max_link = np.maximum(self.max_link, np.max(np.abs(q - reference.q), axis=(0, 2)))
             if reference.theta is not None:
-                self.max_motor = np.maximum(self.max_motor, np.max(np.abs(theta - reference.theta), axis=(0, 2)))
+                self.max_motor = np.maximum(
+                    self.max_motor, np.max(np.abs(theta - reference.theta), axis=(0, 2))
+                )
             if reference.amplitude is not None:
                 self.max_amp = np.maximum(self.max_amp, np.max(reference.amplitude, axis=0))
-                self.sustain_amp = np.maximum(self.sustain_amp,
-                                              np.max(np.where(in_w, reference.amplitude, -np.inf), axis=0))
+                self.sustain_amp = np.maximum(
+                    self.sustain_amp, np.max(np.where(in_w, reference.amplitude, -np.inf), axis=0)
+                )
         self.beta_num.add(t, gap, in_w)
         # limits
         lo, hi = self.joint_range[:, 0], self.joint_range[:, 1]
-        checks = (("spring_deflection", np.abs(theta - q), self.limits[0]),
-                  ("motor_torque", np.abs(tau_m), self.limits[1]))
+        checks = (
+            ("spring_deflection", np.abs(theta - q), self.limits[0]),
+            ("motor_torque", np.abs(tau_m), self.limits[1]),
+        )
         for key, value, limit in checks:
             self.high[key] = np.maximum(self.high[key], np.max(value, axis=0))
             self._mark(key, t, value > limit[None])
@@ -307,7 +345,7 @@ class Accumulator:
 
     def _mark(self, key: str, t: FloatArray, over: np.ndarray) -> None:
         self.over[key] |= over.any(axis=0)
-        hit = over.any(axis=2)  # (C, B)
+        hit: np.ndarray = np.any(over, axis=2)  # (C, B)
         new = hit.any(axis=0) & np.isnan(self.first[key])
         self.first[key][new] = t[np.argmax(hit[:, new], axis=0)]
 
@@ -321,7 +359,9 @@ class Accumulator:
         ref = self.has_reference
         return Metrics(
             alpha=float(self.alpha_num.total[b]) / den if den > 0 else None,
-            beta=float(self.beta_num.total[b]) / (norm * float(self.win_last[b] - self.win_first[b])) if ref else None,
+            beta=float(self.beta_num.total[b]) / (norm * float(self.win_last[b] - self.win_first[b]))
+            if ref
+            else None,
             eigenvalue_variation=float(self.eig_max[b] / self.lambda0[b]),
             max_link_tracking_error=float(self.max_link[b]) if ref else None,
             max_motor_tracking_error=float(self.max_motor[b]) if ref else None,
@@ -334,14 +374,30 @@ class Accumulator:
         """System b's limit checks (SPEC §6)."""
         out = []
         for key, limit in zip(("spring_deflection", "motor_torque"), self.limits, strict=True):
-            out.append(LimitCheck(key, None, tuple(self.high[key][b].tolist()),
-                                  tuple(_finite_or_none(x) for x in limit[b]), _finite_or_none(self.first[key][b]),
-                                  tuple(np.flatnonzero(self.over[key][b]).tolist())))
-        rng = tuple(None if not (np.isfinite(lo) or np.isfinite(hi)) else (_finite_or_none(lo), _finite_or_none(hi))
-                    for lo, hi in self.joint_range)
-        out.append(LimitCheck("joint_range", tuple(self.q_low[b].tolist()), tuple(self.high["q"][b].tolist()), rng,
-                              _finite_or_none(self.first["joint_range"][b]),
-                              tuple(np.flatnonzero(self.over["joint_range"][b]).tolist())))
+            out.append(
+                LimitCheck(
+                    key,
+                    None,
+                    tuple(self.high[key][b].tolist()),
+                    tuple(_finite_or_none(x) for x in limit[b]),
+                    _finite_or_none(self.first[key][b]),
+                    tuple(np.flatnonzero(self.over[key][b]).tolist()),
+                )
+            )
+        rng = tuple(
+            None if not (np.isfinite(lo) or np.isfinite(hi)) else (_finite_or_none(lo), _finite_or_none(hi))
+            for lo, hi in self.joint_range
+        )
+        out.append(
+            LimitCheck(
+                "joint_range",
+                tuple(self.q_low[b].tolist()),
+                tuple(self.high["q"][b].tolist()),
+                rng,
+                _finite_or_none(self.first["joint_range"][b]),
+                tuple(np.flatnonzero(self.over["joint_range"][b]).tolist()),
+            )
+        )
         return tuple(out)
 
     def amplitudes(self, b: int) -> tuple[float | None, float | None]:
@@ -392,15 +448,41 @@ class EnergyAccumulator:
         p = self.p
         i = en.motor_current(tau, p["gear_ratio"], p["torque_constant"], p["gearbox_efficiency"])
         mech = en.mechanical_power(tau, speed)
-        return {"net": mech, "positive": np.maximum(mech, 0.0), "copper": en.copper_loss(i, p["winding_resistance"]),
-                "electrical": en.electrical_power(tau, speed, i, p["winding_resistance"], p["gearbox_efficiency"])}
+        return {
+            "net": mech,
+            "positive": np.maximum(mech, 0.0),
+            "copper": en.copper_loss(i, p["winding_resistance"]),
+            "electrical": en.electrical_power(
+                tau, speed, i, p["winding_resistance"], p["gearbox_efficiency"]
+            ),
+        }
 
-    def update(self, t: FloatArray, dt: float, h: float, q: FloatArray, dq: FloatArray, record: FloatArray,
-               U: FloatArray, stepped: int, window: FloatArray, last_ddq: FloatArray | None) -> None:
-        """Add a chunk: samples t (C,), link states (C, B, n), the plant's stage record
-        (C, S, 4, B, 5n), stage torques U (C, B, 2S + 1, n); the first ``stepped`` samples were
-        integrated over; ``last_ddq`` is the link acceleration at the run's last sample if this
-        chunk holds it.
+    def update(
+        self,
+        t: FloatArray,
+        dt: float,
+        h: float,
+        q: FloatArray,
+        dq: FloatArray,
+        record: FloatArray,
+        U: FloatArray,
+        stepped: int,
+        window: FloatArray,
+        last_ddq: FloatArray | None,
+    ) -> None:
+        """Add a chunk of C samples.
+
+        Args:
+            t: Sample times [s], (C,).
+            dt: Sample period [s].
+            h: RK4 step [s].
+            q: Link positions at the samples [rad], (C, B, n).
+            dq: Link velocities at the samples [rad/s], (C, B, n).
+            record: The plant's stage record of each sample's steps, (C, S, 4, B, 5n).
+            U: Stage torques [Nm], (C, B, 2S + 1, n).
+            stepped: The first ``stepped`` samples were integrated over.
+            window: Evaluation windows (B, 2) [s], NaN while unknown.
+            last_ddq: The link acceleration at the run's last sample if this chunk holds it.
         """
         n = q.shape[-1]
         C, S = record.shape[:2]
@@ -409,7 +491,9 @@ class EnergyAccumulator:
         if stepped:
             rec = record[:stepped]
             u_idx = (2 * np.arange(S)[:, None] + np.array([0, 1, 1, 2])[None]).ravel()
-            Us = np.moveaxis(U[:stepped][:, :, u_idx].reshape(stepped, U.shape[1], S, 4, n), 1, 3)  # (C,S,4,B,n)
+            Us = np.moveaxis(
+                U[:stepped][:, :, u_idx].reshape(stepped, U.shape[1], S, 4, n), 1, 3
+            )  # (C,S,4,B,n)
             sdq, sdth = rec[..., n : 2 * n], rec[..., 3 * n : 4 * n]
             w = en.stage_weights(h)[None, None, :, None, None]
             f = self._motor(Us, sdth)
@@ -424,10 +508,13 @@ class EnergyAccumulator:
             self.run["damping"] = _running_sum(self.run["damping"], damp)
             stage_in = inside[:, None, None]  # (C, 1, 1, B)
             total = f["net"].sum(-1)
-            self.peaks["power"] = np.maximum(self.peaks["power"], np.max(np.where(stage_in, total, -np.inf),
-                                                                       axis=(0, 1, 2)))
-            self.peaks["torque"] = np.maximum(self.peaks["torque"], np.max(np.where(stage_in[..., None],
-                                                                                   np.abs(Us), 0.0), axis=(0, 1, 2, 4)))
+            self.peaks["power"] = np.maximum(
+                self.peaks["power"], np.max(np.where(stage_in, total, -np.inf), axis=(0, 1, 2))
+            )
+            self.peaks["torque"] = np.maximum(
+                self.peaks["torque"],
+                np.max(np.where(stage_in[..., None], np.abs(Us), 0.0), axis=(0, 1, 2, 4)),
+            )
         # rigid baseline on the samples
         ddq = record[:, 0, 0, :, 4 * n :].copy()
         if last_ddq is not None:
@@ -437,19 +524,28 @@ class EnergyAccumulator:
         in_w = known[None] & (t[:, None] >= lo[None]) & (t[:, None] <= hi[None])
         for key, acc in self.rigid.items():
             acc.add(t, g[key].sum(-1), in_w)
-        self.rigid_peaks["power"] = np.maximum(self.rigid_peaks["power"],
-                                               np.max(np.where(in_w, g["net"].sum(-1), -np.inf), axis=0))
-        self.rigid_peaks["torque"] = np.maximum(self.rigid_peaks["torque"],
-                                                np.max(np.where(in_w[..., None], np.abs(tau), 0.0), axis=(0, 2)))
+        self.rigid_peaks["power"] = np.maximum(
+            self.rigid_peaks["power"], np.max(np.where(in_w, g["net"].sum(-1), -np.inf), axis=0)
+        )
+        self.rigid_peaks["torque"] = np.maximum(
+            self.rigid_peaks["torque"], np.max(np.where(in_w[..., None], np.abs(tau), 0.0), axis=(0, 2))
+        )
 
     def report(self, b: int, window: tuple[float, float]) -> en.EnergyReport:
         """System b's energy over its window."""
         cycles = (window[1] - window[0]) / float(self.period[b])
-        elastic = en.energy_block(*(float(self.window[k][b]) for k in ("positive", "net", "copper", "electrical")),
-                                  float(self.peaks["power"][b]), float(self.peaks["torque"][b]), cycles)
-        rigid = en.energy_block(*(float(self.rigid[k].total[b]) for k in ("positive", "net", "copper", "electrical")),
-                                float(self.rigid_peaks["power"][b]), float(self.rigid_peaks["torque"][b]), cycles)
-        return en.EnergyReport(elastic, rigid, cycles, float(self.run["net"][b]), float(self.run["damping"][b]))
+        keys = ("positive", "net", "copper", "electrical")
+        e_int = [float(self.window[k][b]) for k in keys]
+        r_int = [float(self.rigid[k].total[b]) for k in keys]
+        elastic = en.energy_block(
+            e_int, float(self.peaks["power"][b]), float(self.peaks["torque"][b]), cycles
+        )
+        rigid = en.energy_block(
+            r_int, float(self.rigid_peaks["power"][b]), float(self.rigid_peaks["torque"][b]), cycles
+        )
+        return en.EnergyReport(
+            elastic, rigid, cycles, float(self.run["net"][b]), float(self.run["damping"][b])
+        )
 
     def state_dict(self) -> dict[str, Any]:
         """Everything accumulated so far (for checkpoints)."""

@@ -9,7 +9,7 @@ never NaN).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,14 +50,35 @@ class Trajectory:
 
     def arrays(self) -> dict[str, FloatArray]:
         """The arrays written to ``trajectory.npz``."""
-        out = {"t": self.t, "q": self.q, "dq": self.dq, "theta": self.theta, "dtheta": self.dtheta,
-               "tau_m": self.tau_m, "lambda1": self.lambda1}
+        out = {
+            "t": self.t,
+            "q": self.q,
+            "dq": self.dq,
+            "theta": self.theta,
+            "dtheta": self.dtheta,
+            "tau_m": self.tau_m,
+            "lambda1": self.lambda1,
+        }
         d = self.desired
         if d is not None:
-            out.update(q_d=d.q_d, dq_d=d.dq_d, ddq_d=d.ddq_d, theta_d=d.theta_d, dtheta_d=d.dtheta_d,
-                       ddtheta_d=d.ddtheta_d, tau_d=d.tau_d, xi=d.xi, amplitude=d.amplitude,
-                       phase_index=d.phase_index.astype(float))
+            names = ("q_d", "dq_d", "ddq_d", "theta_d", "dtheta_d", "ddtheta_d", "tau_d", "xi", "amplitude")
+            out.update({k: getattr(d, k) for k in names}, phase_index=d.phase_index.astype(float))
         return out
+
+
+class _Series:
+    """A field of the run's :class:`Trajectory`, read through :class:`RunResult` (e.g. ``result.q``)."""
+
+    def __init__(self, doc: str) -> None:
+        self.__doc__ = doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        return getattr(obj._series(), self.name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,45 +149,14 @@ class RunResult:
             raise AttributeError("this result keeps no time series (a sweep point); rerun it as a single run")
         return self.trajectory
 
-    @property
-    def t(self) -> FloatArray:
-        """Sample times [s]."""
-        return self._series().t
-
-    @property
-    def q(self) -> FloatArray:
-        """Link positions [rad], (T, n)."""
-        return self._series().q
-
-    @property
-    def dq(self) -> FloatArray:
-        """Link velocities [rad/s], (T, n)."""
-        return self._series().dq
-
-    @property
-    def theta(self) -> FloatArray:
-        """Motor positions [rad], (T, n)."""
-        return self._series().theta
-
-    @property
-    def dtheta(self) -> FloatArray:
-        """Motor velocities [rad/s], (T, n)."""
-        return self._series().dtheta
-
-    @property
-    def tau_m(self) -> FloatArray:
-        """Motor torques [Nm], (T, n)."""
-        return self._series().tau_m
-
-    @property
-    def lambda1(self) -> FloatArray:
-        """lambda_1(K_eff, M(q(t))) [1/s^2], (T,)."""
-        return self._series().lambda1
-
-    @property
-    def desired(self) -> DesiredTrajectory | None:
-        """The law's desired trajectory (``None`` for laws without one)."""
-        return self._series().desired
+    t = _Series("Sample times [s], (T,).")
+    q = _Series("Link positions [rad], (T, n).")
+    dq = _Series("Link velocities [rad/s], (T, n).")
+    theta = _Series("Motor positions [rad], (T, n).")
+    dtheta = _Series("Motor velocities [rad/s], (T, n).")
+    tau_m = _Series("Motor torques [Nm], (T, n).")
+    lambda1 = _Series("lambda_1(K_eff, M(q(t))) [1/s^2], (T,).")
+    desired = _Series("The law's desired trajectory (``None`` for laws without one).")
 
     def without_trajectory(self) -> RunResult:
         """The same record without its time series (what a sweep keeps)."""
@@ -177,44 +167,45 @@ class RunResult:
     def summary(self) -> dict[str, Any]:
         """What ``summary.json`` holds (JSON-safe; ``None`` for undefined numbers)."""
         m = self.metrics
-        metrics: dict[str, Any] = (m.to_dict() if m is not None else
-                                   {k: None for k in ("alpha", "beta", "eigenvalue_variation",
-                                                      "max_link_tracking_error", "max_motor_tracking_error",
-                                                      "motor_energy", "motor_energy_abs", "window")})
-        limits = {c.name: c.to_dict() for c in self.limits}
+        metrics: dict[str, Any] = m.to_dict() if m is not None else {f.name: None for f in fields(Metrics)}
+        limits: dict[str, Any] = {c.name: c.to_dict() for c in self.limits}
         limits["exceeded"] = [c.name for c in self.limits if c.exceeded]
         lam = self.lambda0
         margin = [float(x) for x in self.motor_loop_margin]
-        return json_safe({
-            "robot": self.robot,
-            "law": self.law,
-            "status": self.status,
-            "reason": self.reason,
-            "lambda0": lam,
-            "f0_hz": np.sqrt(lam) / (2 * np.pi) if np.isfinite(lam) else None,
-            "period": 2 * np.pi / np.sqrt(lam) if np.isfinite(lam) else None,
-            **metrics,
-            "motor_loop_margin": min(margin) if margin else None,
-            "motor_loop_margin_per_joint": margin,
-            "limits": limits,
-            "phases": [list(p) for p in self.phases],
-            "max_amplitude": self.max_amplitude,
-            "sustain_amplitude": self.sustain_amplitude,
-            "energy_initial": self.energy_initial,
-            "energy_final": self.energy_final,
-            "stiffness": [float(x) for x in self.stiffness],
-            "energy": None if self.energy is None else self.energy.to_dict(),
-            **self.info,
-            **({"parameters": self.parameters} if self.parameters else {}),
-        })
+        return json_safe(
+            {
+                "robot": self.robot,
+                "law": self.law,
+                "status": self.status,
+                "reason": self.reason,
+                "lambda0": lam,
+                "f0_hz": np.sqrt(lam) / (2 * np.pi) if np.isfinite(lam) else None,
+                "period": 2 * np.pi / np.sqrt(lam) if np.isfinite(lam) else None,
+                **metrics,
+                "motor_loop_margin": min(margin) if margin else None,
+                "motor_loop_margin_per_joint": margin,
+                "limits": limits,
+                "phases": [list(p) for p in self.phases],
+                "max_amplitude": self.max_amplitude,
+                "sustain_amplitude": self.sustain_amplitude,
+                "energy_initial": self.energy_initial,
+                "energy_final": self.energy_final,
+                "stiffness": [float(x) for x in self.stiffness],
+                "energy": None if self.energy is None else self.energy.to_dict(),
+                **self.info,
+                **({"parameters": self.parameters} if self.parameters else {}),
+            }
+        )
 
     def __repr__(self) -> str:
         def num(x: float | None) -> str:
             return "None" if x is None else f"{x:.4g}"
 
         series = "" if self.trajectory is None else f", {len(self.trajectory.t)} samples"
-        return (f"RunResult(robot={self.robot!r}, law={self.law!r}, status={self.status!r}, "
-                f"alpha={num(self.alpha)}, beta={num(self.beta)}{series})")
+        return (
+            f"RunResult(robot={self.robot!r}, law={self.law!r}, status={self.status!r}, "
+            f"alpha={num(self.alpha)}, beta={num(self.beta)}{series})"
+        )
 
     # ------------------------------------------------------------------ files
     def save(self, out_dir: str | Path, extra: dict[str, Any] | None = None) -> Path:
@@ -227,7 +218,7 @@ class RunResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         if self.trajectory is not None:
-            arrays = self.trajectory.arrays()
+            arrays: dict[str, Any] = self.trajectory.arrays()
             atomic_write(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
         text = json.dumps(json_safe({**self.summary, **(extra or {})}), indent=2, allow_nan=False)
         atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
@@ -251,15 +242,25 @@ class RunResult:
                 nan = np.full_like(a["q"], np.nan)
                 T = len(a["t"])
                 desired = DesiredTrajectory(
-                    t=a["t"], q_d=a["q_d"], dq_d=a["dq_d"], ddq_d=a.get("ddq_d", nan), dddq_d=nan,
-                    tau_d=a.get("tau_d", nan), dtau_d=nan, theta_d=a["theta_d"], dtheta_d=a["dtheta_d"],
-                    ddtheta_d=a.get("ddtheta_d", nan), xi=a.get("xi", nan), dxi=nan,
+                    t=a["t"],
+                    q_d=a["q_d"],
+                    dq_d=a["dq_d"],
+                    ddq_d=a.get("ddq_d", nan),
+                    dddq_d=nan,
+                    tau_d=a.get("tau_d", nan),
+                    dtau_d=nan,
+                    theta_d=a["theta_d"],
+                    dtheta_d=a["dtheta_d"],
+                    ddtheta_d=a.get("ddtheta_d", nan),
+                    xi=a.get("xi", nan),
+                    dxi=nan,
                     amplitude=a.get("amplitude", np.full(T, np.nan)),
                     phase_index=a.get("phase_index", np.zeros(T)).astype(np.int64),
                     phase_spans=[(str(p[0]), float(p[1]), float(p[2])) for p in s.get("phases", [])],
-                    lambda0=float(s["lambda0"]) if s.get("lambda0") is not None else float("nan"))
-            trajectory = Trajectory(t=a["t"], q=a["q"], dq=a["dq"], theta=a["theta"], dtheta=a["dtheta"],
-                                    tau_m=a["tau_m"], lambda1=a["lambda1"], desired=desired)
+                    lambda0=float(s["lambda0"]) if s.get("lambda0") is not None else float("nan"),
+                )
+            series = ("t", "q", "dq", "theta", "dtheta", "tau_m", "lambda1")
+            trajectory = Trajectory(**{k: a[k] for k in series}, desired=desired)
         return cls.from_summary(s, trajectory)
 
     @classmethod
@@ -271,36 +272,78 @@ class RunResult:
         """
         metrics = None
         if s.get("window") is not None:
-            metrics = Metrics(alpha=s["alpha"], beta=s["beta"], eigenvalue_variation=s["eigenvalue_variation"],
-                              max_link_tracking_error=s["max_link_tracking_error"],
-                              max_motor_tracking_error=s["max_motor_tracking_error"],
-                              motor_energy=s["motor_energy"], motor_energy_abs=s["motor_energy_abs"],
-                              window=(float(s["window"][0]), float(s["window"][1])))
-        limits = tuple(LimitCheck(name, tuple(v["min"]) if "min" in v else None, tuple(v["max"]),
-                                  tuple(tuple(x) if isinstance(x, list) else x for x in v["limit"]),
-                                  v["first_time"], tuple(v["joints"]))
-                       for name, v in s.get("limits", {}).items() if name != "exceeded")
+            values = {f.name: s[f.name] for f in fields(Metrics) if f.name != "window"}
+            metrics = Metrics(**values, window=(float(s["window"][0]), float(s["window"][1])))
+        limits = tuple(
+            LimitCheck(
+                name,
+                tuple(v["min"]) if "min" in v else None,
+                tuple(v["max"]),
+                tuple(tuple(x) if isinstance(x, list) else x for x in v["limit"]),
+                v["first_time"],
+                tuple(v["joints"]),
+            )
+            for name, v in s.get("limits", {}).items()
+            if name != "exceeded"
+        )
         info = {k: v for k, v in s.items() if k not in SUMMARY_FIELDS}
         e = s.get("energy")
-        energy = None if e is None else EnergyReport(EnergyBlock(**e["elastic"]), EnergyBlock(**e["rigid"]),
-                                                     e["cycles"], e["net_work"], e["damping_loss"])
-        return cls(status=s["status"], reason=s.get("reason", ""), robot=s["robot"], law=s.get("law", ""),
-                   stiffness=np.array(s.get("stiffness", []), float),
-                   lambda0=float("nan") if s.get("lambda0") is None else float(s["lambda0"]),
-                   motor_loop_margin=np.array(s.get("motor_loop_margin_per_joint", []), float), metrics=metrics,
-                   limits=limits, phases=tuple((str(p[0]), float(p[1]), float(p[2])) for p in s.get("phases", [])),
-                   max_amplitude=s.get("max_amplitude"), sustain_amplitude=s.get("sustain_amplitude"),
-                   final_state=np.array(s.get("final_state", []), float), energy_initial=s.get("energy_initial"),
-                   energy_final=s.get("energy_final"), info=info, parameters=s.get("parameters", {}),
-                   trajectory=trajectory)
+        energy = (
+            None
+            if e is None
+            else EnergyReport(
+                EnergyBlock(**e["elastic"]),
+                EnergyBlock(**e["rigid"]),
+                e["cycles"],
+                e["net_work"],
+                e["damping_loss"],
+            )
+        )
+        return cls(
+            status=s["status"],
+            reason=s.get("reason", ""),
+            robot=s["robot"],
+            law=s.get("law", ""),
+            stiffness=np.array(s.get("stiffness", []), float),
+            lambda0=float("nan") if s.get("lambda0") is None else float(s["lambda0"]),
+            motor_loop_margin=np.array(s.get("motor_loop_margin_per_joint", []), float),
+            metrics=metrics,
+            limits=limits,
+            phases=tuple((str(p[0]), float(p[1]), float(p[2])) for p in s.get("phases", [])),
+            max_amplitude=s.get("max_amplitude"),
+            sustain_amplitude=s.get("sustain_amplitude"),
+            final_state=np.array(s.get("final_state", []), float),
+            energy_initial=s.get("energy_initial"),
+            energy_final=s.get("energy_final"),
+            info=info,
+            parameters=s.get("parameters", {}),
+            energy=energy,
+            trajectory=trajectory,
+        )
 
 
-#: Summary keys that are fields of :class:`RunResult` (the rest come back as ``info``).
-SUMMARY_FIELDS = frozenset({
-    "robot", "law", "status", "reason", "lambda0", "f0_hz", "period", "alpha", "beta", "eigenvalue_variation",
-    "max_link_tracking_error", "max_motor_tracking_error", "motor_energy", "motor_energy_abs", "window",
-    "motor_loop_margin", "motor_loop_margin_per_joint", "limits", "phases", "max_amplitude", "sustain_amplitude",
-    "energy_initial", "energy_final", "stiffness", "parameters", "final_state", "energy"})
+#: Summary keys that are fields of :class:`RunResult` or its metrics (the rest come back as ``info``).
+SUMMARY_FIELDS = frozenset({f.name for f in fields(Metrics)}) | {
+    "robot",
+    "law",
+    "status",
+    "reason",
+    "lambda0",
+    "f0_hz",
+    "period",
+    "motor_loop_margin",
+    "motor_loop_margin_per_joint",
+    "limits",
+    "phases",
+    "max_amplitude",
+    "sustain_amplitude",
+    "energy_initial",
+    "energy_final",
+    "stiffness",
+    "parameters",
+    "final_state",
+    "energy",
+}
 
 
 def json_safe(obj: Any) -> Any:

@@ -68,6 +68,23 @@ class Reference(NamedTuple):
     amplitude: FloatArray | None = None
 
 
+class _Stacked:
+    """A per-joint SEA parameter of every nominal model, stacked (B, n); computed once."""
+
+    def __init__(self, parameter: str, doc: str) -> None:
+        self.parameter, self.__doc__ = parameter, doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = np.stack([np.asarray(getattr(r.params, self.parameter), float) for r in obj.models])
+        obj.__dict__[self.name] = value  # cached like functools.cached_property
+        return value
+
+
 @dataclass(frozen=True, eq=False)
 class Systems:
     """The batch a law controls: the plant's robots and the models the law may use.
@@ -111,38 +128,12 @@ class Systems:
         """Time of the last sample [s]."""
         return self.steps * self.dt
 
-    def _stack(self, name: str, robots: Sequence[SeaRobot]) -> FloatArray:
-        return np.stack([np.asarray(getattr(r.params, name), float) for r in robots])
-
-    @cached_property
-    def K(self) -> FloatArray:
-        """Nominal spring stiffness [Nm/rad], (B, n)."""
-        return self._stack("stiffness", self.models)
-
-    @cached_property
-    def D(self) -> FloatArray:
-        """Nominal spring damping [Nms/rad], (B, n)."""
-        return self._stack("damping", self.models)
-
-    @cached_property
-    def B(self) -> FloatArray:
-        """Nominal motor inertia [kg m^2], (B, n)."""
-        return self._stack("motor_inertia", self.models)
-
-    @cached_property
-    def kp(self) -> FloatArray:
-        """Motor PD stiffness K_P [Nm/rad], (B, n)."""
-        return self._stack("kp", self.models)
-
-    @cached_property
-    def kd(self) -> FloatArray:
-        """Motor PD damping K_D [Nms/rad], (B, n)."""
-        return self._stack("kd", self.models)
-
-    @cached_property
-    def q_star(self) -> FloatArray:
-        """Rest configurations q* [rad], (B, n)."""
-        return self._stack("q_star", self.models)
+    K = _Stacked("stiffness", "Nominal spring stiffness [Nm/rad], (B, n).")
+    D = _Stacked("damping", "Nominal spring damping [Nms/rad], (B, n).")
+    B = _Stacked("motor_inertia", "Nominal motor inertia [kg m^2], (B, n).")
+    kp = _Stacked("kp", "Motor PD stiffness K_P [Nm/rad], (B, n).")
+    kd = _Stacked("kd", "Motor PD damping K_D [Nms/rad], (B, n).")
+    q_star = _Stacked("q_star", "Rest configurations q* [rad], (B, n).")
 
     @cached_property
     def theta_star(self) -> FloatArray:
@@ -160,8 +151,9 @@ class Systems:
         return np.array([np.nan if s is None else s.lambda0 for s in self.shapings])
 
     @staticmethod
-    def shape(models: Sequence[SeaRobot], mode: int = 0, lambda0: float | None = None
-              ) -> tuple[tuple[Shaping | None, ...], dict[int, SeaPinError]]:
+    def shape(
+        models: Sequence[SeaRobot], mode: int = 0, lambda0: float | None = None
+    ) -> tuple[tuple[Shaping | None, ...], dict[int, SeaPinError]]:
         """Shape every model at q*; failures become per-system set-up errors."""
         out: list[Shaping | None] = []
         errors: dict[int, SeaPinError] = {}
@@ -239,4 +231,3 @@ class Controller:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` after :meth:`start` on the same batch."""
         vars(self).update(state)
-

@@ -23,7 +23,7 @@ same :func:`~sea_pin.dynamics.rk4.rk4_step`, and every stage value comes from th
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -37,28 +37,42 @@ from ..dynamics.rk4 import STAGE_TIMES, rk4_step
 from ..dynamics.schedule import DampingSchedule, ScheduleState, envelope_amplitude
 from ..dynamics.shaping import Shaping, intrinsic_modes
 from ..errors import ConfigurationError, GeneratorDivergenceError, ParameterError, SeaPinError
+from .base import Systems
 
 
 # ----------------------------------------------------------------------------- eq. 16
 def acceleration(e: ArrayLike, de: ArrayLike, xi: ArrayLike, omega0: ArrayLike, lambda0: ArrayLike) -> Any:
     """Desired acceleration with equal xi, e'' = -2 xi w0 e' - lambda0 e [rad/s^2] (eq. 16, 21).
 
+    Any broadcastable shapes; also coefficient matrices (the formula is linear in (e, de)).
+
     Args:
-        e: q_d - q* [rad]; de: dq_d [rad/s]; xi: damping ratio; omega0: sqrt(lambda0) [rad/s];
-        lambda0: one-mode eigenvalue [1/s^2]. Any broadcastable shapes (also coefficient
-        matrices: the formula is linear in (e, de)).
+        e: q_d - q* [rad].
+        de: dq_d [rad/s].
+        xi: Damping ratio.
+        omega0: sqrt(lambda0) [rad/s].
+        lambda0: One-mode eigenvalue [1/s^2].
     """
     return -2.0 * xi * omega0 * de - lambda0 * e  # type: ignore[operator]
 
 
-def jerk(de: FloatArray, dde: FloatArray, xi: FloatArray, dxi: FloatArray, omega0: ArrayLike,
-         lambda0: ArrayLike) -> FloatArray:
+def jerk(
+    de: FloatArray, dde: FloatArray, xi: FloatArray, dxi: FloatArray, omega0: ArrayLike, lambda0: ArrayLike
+) -> FloatArray:
     """Third derivative of q_d with equal xi [rad/s^3]: d/dt of :func:`acceleration`."""
     return -2.0 * omega0 * (dxi * de + xi * dde) - lambda0 * de  # type: ignore[operator]
 
 
-def snap(de: FloatArray, dde: FloatArray, ddde: FloatArray, xi: FloatArray, dxi: FloatArray,
-         ddxi: FloatArray, omega0: ArrayLike, lambda0: ArrayLike) -> FloatArray:
+def snap(
+    de: FloatArray,
+    dde: FloatArray,
+    ddde: FloatArray,
+    xi: FloatArray,
+    dxi: FloatArray,
+    ddxi: FloatArray,
+    omega0: ArrayLike,
+    lambda0: ArrayLike,
+) -> FloatArray:
     """Fourth derivative of q_d with equal xi [rad/s^4]: d/dt of :func:`jerk`."""
     return -2.0 * omega0 * (ddxi * de + 2.0 * dxi * dde + xi * ddde) - lambda0 * dde  # type: ignore[operator]
 
@@ -69,8 +83,16 @@ def _modal(robot: SeaRobot, K_eff: FloatArray, q: FloatArray) -> tuple[FloatArra
     return M, lam, Q
 
 
-def per_mode_acceleration(robot: SeaRobot, K_eff: FloatArray, q: FloatArray, dq: FloatArray,
-                          xi: FloatArray, omega0: float, lambda0: float, q_star: FloatArray) -> FloatArray:
+def per_mode_acceleration(
+    robot: SeaRobot,
+    K_eff: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    xi: FloatArray,
+    omega0: float,
+    lambda0: float,
+    q_star: FloatArray,
+) -> FloatArray:
     """ddq_d = -M^-1 D_d(q) dq - lambda0 (q - q*) for per-mode xi [rad/s^2] (eq. 16), one system.
 
     M^-1 D_d = 2 sqrt(lambda0) Q diag(xi) Q^T M with Q the M(q)-normalised modes of
@@ -81,8 +103,17 @@ def per_mode_acceleration(robot: SeaRobot, K_eff: FloatArray, q: FloatArray, dq:
     return -2.0 * omega0 * (P @ dq) - lambda0 * (q - q_star)
 
 
-def per_mode_jerk(robot: SeaRobot, K_eff: FloatArray, q: FloatArray, dq: FloatArray, ddq: FloatArray,
-                  xi: FloatArray, dxi: FloatArray, omega0: float, lambda0: float) -> FloatArray:
+def per_mode_jerk(
+    robot: SeaRobot,
+    K_eff: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    xi: FloatArray,
+    dxi: FloatArray,
+    omega0: float,
+    lambda0: float,
+) -> FloatArray:
     """Exact third derivative of q_d for per-mode xi [rad/s^3], one system.
 
     Differentiates :func:`per_mode_acceleration`, including the motion of Q(q_d): the
@@ -209,34 +240,33 @@ class LinkChunk(NamedTuple):
     phase: np.ndarray
 
 
-@dataclass
 class LinkGenerator:
     """The desired link motion (eq. 16) and damping schedule of a batch of systems.
 
     Args:
-        models: The (nominal) robot of each system.
-        shapings: Their eigenmode shaping (lambda0, K_eff, modes at q*); ``None`` for systems
-            that failed in set-up (they are parked at rest).
+        systems: The batch: its (nominal) models, their eigenmode shaping (lambda0, K_eff, modes
+            at q*; systems whose shaping failed are parked at rest) and the sample period.
         schedule: The damping schedule.
         seed: Initial velocity seed.
-        dt: Controller sample period [s].
         m: RK4 substeps per sample.
         snap: Also give the fourth derivative (for filters with D = 0 joints).
         plain: Integrate step by step with the per-mode dynamics even for equal xi (the plain
             form of the sample maps; equal to rounding, for tests).
     """
 
-    models: tuple[SeaRobot, ...]
-    shapings: tuple[Shaping | None, ...]
-    schedule: DampingSchedule
-    seed: Seed
-    dt: float
-    m: int
-    snap: bool = False
-    plain: bool = False
-    failures: dict[int, SeaPinError] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
+    def __init__(
+        self,
+        systems: Systems,
+        schedule: DampingSchedule,
+        seed: Seed,
+        m: int,
+        *,
+        snap: bool = False,
+        plain: bool = False,
+    ) -> None:
+        self.models, self.shapings, self.dt = systems.models, systems.shapings, systems.dt
+        self.schedule, self.seed, self.m, self.snap, self.plain = schedule, seed, m, snap, plain
+        self.failures: dict[int, SeaPinError] = {}
         nb, n = len(self.models), self.models[0].n
         self.nb, self.n = nb, n
         self.per_mode = self.schedule.per_mode
@@ -278,8 +308,9 @@ class LinkGenerator:
         self._G = np.zeros((nb, self.m, 4, 3, 2))
 
     # ------------------------------------------------------------------ sample signals
-    def derivatives(self, e: FloatArray, de: FloatArray, xi: FloatArray, dxi: FloatArray,
-                    ddxi: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    def derivatives(
+        self, e: FloatArray, de: FloatArray, xi: FloatArray, dxi: FloatArray, ddxi: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
         """(ddq_d, dddq_d, ddddq_d or None) at samples (..., B, n) from (e, de) and xi(t)."""
         lam, w = self.lambda0[:, None], self.omega0[:, None]
         if not self.general:
@@ -366,10 +397,21 @@ class LinkGenerator:
 
             def rate(j: int, y: FloatArray, s: int = s, t0: float = t0) -> FloatArray:
                 xi = self.sched.xi(t0 + STAGE_TIMES[j] * h)[0]
-                a = np.stack([
-                    per_mode_acceleration(self.models[b], self.K_eff[b], self.q_star[b] + y[b, 0],
-                                          y[b, 1], xi[b], self.omega0[b], self.lambda0[b], self.q_star[b])
-                    for b in range(self.nb)])
+                a = np.stack(
+                    [
+                        per_mode_acceleration(
+                            self.models[b],
+                            self.K_eff[b],
+                            self.q_star[b] + y[b, 0],
+                            y[b, 1],
+                            xi[b],
+                            self.omega0[b],
+                            self.lambda0[b],
+                            self.q_star[b],
+                        )
+                        for b in range(self.nb)
+                    ]
+                )
                 sq[s, j], sv[s, j], sa[s, j] = y[:, 0], y[:, 1], a
                 return np.stack((y[:, 1], a), axis=1)
 
@@ -417,8 +459,9 @@ class LinkGenerator:
                 self._waiting_key = (sched.switches, len(self.failures))
             waiting = self._waiting
             if waiting.size:
-                trig[c, waiting] = sched.trigger_amplitude(E[waiting, 0], E[waiting, 1], t1, waiting,
-                                                           self.per_mode)
+                trig[c, waiting] = sched.trigger_amplitude(
+                    E[waiting, 0], E[waiting, 1], t1, waiting, self.per_mode
+                )
             if sched.first_check <= t1:
                 pending = np.flatnonzero(self.alive & sched.pending(t1))
                 if pending.size:
@@ -450,9 +493,21 @@ class LinkGenerator:
             env = np.max(envelope_amplitude(e, de, 0.0, self.lambda0[:, None], xi_env[..., None]), axis=-1)
             trig[rest] = env[rest]
         qs = self.q_star
-        return LinkChunk(q=qs + e, dq=de, ddq=dde, dddq=ddde, ddddq=dddde, stage_q=qs + sq, stage_dq=sv,
-                         stage_ddq=sa, xi=XI, dxi=DXI, amplitude=self.amplitude(e, de, XI), trigger=trig,
-                         phase=phase)
+        return LinkChunk(
+            q=qs + e,
+            dq=de,
+            ddq=dde,
+            dddq=ddde,
+            ddddq=dddde,
+            stage_q=qs + sq,
+            stage_dq=sv,
+            stage_ddq=sa,
+            xi=XI,
+            dxi=DXI,
+            amplitude=self.amplitude(e, de, XI),
+            trigger=trig,
+            phase=phase,
+        )
 
     def _fail(self, b: int, exc: SeaPinError) -> None:
         if self.alive[b]:
@@ -461,8 +516,12 @@ class LinkGenerator:
 
     def state_dict(self) -> dict[str, Any]:
         """Everything that evolves (for checkpoints)."""
-        return {"E": self.E.copy(), "alive": self.alive.copy(),
-                "failures": dict(self.failures), "sched": self.sched.state_dict()}
+        return {
+            "E": self.E.copy(),
+            "alive": self.alive.copy(),
+            "failures": dict(self.failures),
+            "sched": self.sched.state_dict(),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`."""

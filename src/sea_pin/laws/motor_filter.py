@@ -53,9 +53,15 @@ def _central(rnea: Any, s: FloatArray, path: Any) -> FloatArray:
     return rnea(qs, vs, as_)
 
 
-def torque_rates(rnea: Any, omega0: FloatArray, q: FloatArray, dq: FloatArray, ddq: FloatArray,
-                 dddq: FloatArray, ddddq: FloatArray | None = None
-                 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+def torque_rates(
+    rnea: Any,
+    omega0: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    dddq: FloatArray,
+    ddddq: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
     r"""tau_d, d tau_d/dt and (with ``ddddq``) d^2 tau_d/dt^2 at samples (..., B, n) [Nm, Nm/s, Nm/s^2].
 
     tau_d = RNEA(q_d, dq_d, ddq_d) (eq. 18). Its time derivatives are derivatives of
@@ -73,14 +79,21 @@ def torque_rates(rnea: Any, omega0: FloatArray, q: FloatArray, dq: FloatArray, d
     Args:
         rnea: ``rnea(q, v, a)`` over (..., B, n) arrays (the backend's).
         omega0: sqrt(lambda0) per system [rad/s], (B,); sets a floor on the step at rest.
-        q, dq, ddq, dddq, ddddq: The desired motion and its derivatives, (..., B, n).
+        q: Desired link positions q_d [rad], (..., B, n).
+        dq: Their first derivative [rad/s].
+        ddq: Second derivative [rad/s^2].
+        dddq: Third derivative [rad/s^3].
+        ddddq: Fourth derivative [rad/s^4], or ``None`` (then no d^2 tau_d/dt^2).
     """
     scale = np.maximum(np.max(np.abs(dq), axis=-1), 1e-3 * omega0)  # (..., B)
     s = (FD_STEP / scale)[..., None]  # (..., B, 1)
 
     def line(o: FloatArray) -> tuple[FloatArray, ...]:
-        return (np.concatenate((q[None], q + o * dq)), np.concatenate((dq[None], dq + o * ddq)),
-                np.concatenate((ddq[None], ddq + o * dddq)))
+        return (
+            np.concatenate((q[None], q + o * dq)),
+            np.concatenate((dq[None], dq + o * ddq)),
+            np.concatenate((ddq[None], ddq + o * dddq)),
+        )
 
     tau, m3, m2, m1, p1, p2, p3 = _central(rnea, s, line)
     dtau = ((p3 - m3) - 9.0 * (p2 - m2) + 45.0 * (p1 - m1)) / (60.0 * s)
@@ -91,8 +104,11 @@ def torque_rates(rnea: Any, omega0: FloatArray, q: FloatArray, dq: FloatArray, d
 
     def parabola(o: FloatArray) -> tuple[FloatArray, ...]:
         h = 0.5 * o * o
-        return (np.concatenate((q[None], q + o * dq + h * ddq)), np.concatenate((dq[None], dq + o * ddq + h * dddq)),
-                np.concatenate((ddq[None], ddq + o * dddq + h * d4)))
+        return (
+            np.concatenate((q[None], q + o * dq + h * ddq)),
+            np.concatenate((dq[None], dq + o * ddq + h * dddq)),
+            np.concatenate((ddq[None], ddq + o * dddq + h * d4)),
+        )
 
     f0, m3, m2, m1, p1, p2, p3 = _central(rnea, s2, parabola)
     ddtau = (2.0 * (p3 + m3) - 27.0 * (p2 + m2) + 270.0 * (p1 + m1) - 490.0 * f0) / (180.0 * s2 * s2)
@@ -155,8 +171,11 @@ class MotorFilter:
         """
         zero = np.zeros(tau_stages.shape[2:])
         R = rk4_step(np.ones_like(delta0), h, lambda j, d: self.delta_rate(d, zero))
-        g = rk4_step(np.zeros(tau_stages.shape[:1] + delta0.shape), h,
-                     lambda j, d: self.delta_rate(d, tau_stages[:, j]))
+        g = rk4_step(
+            np.zeros(tau_stages.shape[:1] + delta0.shape),
+            h,
+            lambda j, d: self.delta_rate(d, tau_stages[:, j]),
+        )
         out = np.empty_like(g)
         d = delta0
         for s in range(len(g)):
@@ -164,9 +183,16 @@ class MotorFilter:
             out[s] = d
         return out
 
-    def motor_trajectory(self, q: FloatArray, dq: FloatArray, ddq: FloatArray, delta_dyn: FloatArray,
-                         tau: FloatArray, dtau: FloatArray, ddtau: FloatArray | None
-                         ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def motor_trajectory(
+        self,
+        q: FloatArray,
+        dq: FloatArray,
+        ddq: FloatArray,
+        delta_dyn: FloatArray,
+        tau: FloatArray,
+        dtau: FloatArray,
+        ddtau: FloatArray | None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """theta_d, dtheta_d, ddtheta_d from the filter state and the desired torque (..., B, n).
 
         ``ddtau`` (second derivative of tau_d) is needed only for joints with D = 0.

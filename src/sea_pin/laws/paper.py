@@ -22,8 +22,9 @@ from .generator import LinkChunk, LinkGenerator, Seed
 from .tracking import DesiredTrajectory, FilteredTracking
 
 
-def sustain_end(phase: Phase, is_last: bool, t_s: float, period: float, dt: float, j: int,
-                last_index: int) -> float:
+def sustain_end(
+    phase: Phase, is_last: bool, t_s: float, period: float, dt: float, j: int, last_index: int
+) -> float:
     """Time [s] at which a sustain phase entered at sample j (time t_s) ends.
 
     The first sample at which :meth:`~sea_pin.dynamics.schedule.ScheduleState.advance` would
@@ -42,8 +43,9 @@ def sustain_end(phase: Phase, is_last: bool, t_s: float, period: float, dt: floa
     return t_end
 
 
-def evaluation_window(t_start: float, end: float, ramp: float, period: float, t_last: float
-                      ) -> tuple[float, float]:
+def evaluation_window(
+    t_start: float, end: float, ramp: float, period: float, t_last: float
+) -> tuple[float, float]:
     """Whole periods of a phase [t_start, end] after its ramp; all of it if shorter (SPEC §7)."""
     t1 = min(t_start + ramp, end)
     whole = np.floor((end - t1) / period + 1e-9)
@@ -65,8 +67,13 @@ class PaperLaw(FilteredTracking):
 
     name = "paper"
 
-    def __init__(self, schedule: DampingSchedule | None = None, seed: Seed | None = None,
-                 feedforward: str = "continuous", plain: bool = False) -> None:
+    def __init__(
+        self,
+        schedule: DampingSchedule | None = None,
+        seed: Seed | None = None,
+        feedforward: str = "continuous",
+        plain: bool = False,
+    ) -> None:
         super().__init__(feedforward)
         self.plain = plain
         self.schedule = schedule or DampingSchedule.excite_sustain_stop()
@@ -78,7 +85,8 @@ class PaperLaw(FilteredTracking):
             if self.sustain_k + 1 < len(names) and p.duration is None and p.periods is None:
                 raise ConfigurationError(
                     f"the sustain phase '{p.name}' is followed by another phase but has no duration or "
-                    "periods: the evaluation window needs its length; give it `periods` or `duration`")
+                    "periods: the evaluation window needs its length; give it `periods` or `duration`"
+                )
 
     def start(self, systems: Systems) -> FloatArray:
         """Set up the generator and, without a sustain phase, the whole-run window."""
@@ -93,16 +101,34 @@ class PaperLaw(FilteredTracking):
     def motion_start(self) -> LinkChunk:
         """q_d(0) = q*, dq_d(0) = epsilon e (SPEC §4)."""
         s = self.systems
-        self.generator = LinkGenerator(s.models, s.shapings, self.schedule, self.seed, s.dt, self.m,
-                                       snap=self.filter.needs_snap, plain=self.plain)
+        self.generator = LinkGenerator(
+            s,
+            self.schedule,
+            self.seed,
+            self.m,
+            snap=self.filter.needs_snap,
+            plain=self.plain,
+        )
         g = self.generator
         e, de = (x[None] for x in g.initial())
         xi, dxi, ddxi = (x[None] for x in g.sched.xi(0.0))
         dde, ddde, dddde = g.derivatives(e, de, xi, dxi, ddxi)
         empty = np.empty((1, self.m, 4) + e.shape[1:])
-        return LinkChunk(q=g.q_star + e, dq=de, ddq=dde, dddq=ddde, ddddq=dddde, stage_q=empty,
-                         stage_dq=empty, stage_ddq=empty, xi=xi, dxi=dxi, amplitude=g.amplitude(e, de, xi),
-                         trigger=np.full((1, s.nb), np.nan), phase=np.zeros((1, s.nb), dtype=np.int64))
+        return LinkChunk(
+            q=g.q_star + e,
+            dq=de,
+            ddq=dde,
+            dddq=ddde,
+            ddddq=dddde,
+            stage_q=empty,
+            stage_dq=empty,
+            stage_ddq=empty,
+            xi=xi,
+            dxi=dxi,
+            amplitude=g.amplitude(e, de, xi),
+            trigger=np.full((1, s.nb), np.nan),
+            phase=np.zeros((1, s.nb), dtype=np.int64),
+        )
 
     def motion(self, k0: int, G: int) -> LinkChunk:
         """Eq. (16) over G samples; fixes each system's window when it enters the sustain phase."""
@@ -137,9 +163,11 @@ class PaperLaw(FilteredTracking):
         amp = float(np.max(self.buffer["amplitude"][-1:, b])) if "amplitude" in self.buffer else float("nan")
         target = next((ph.until_amplitude for ph in self.schedule.phases if ph.until_amplitude), None)
         goal = f" of the {target} rad target" if target is not None else ""
-        return (f"the run ended at t={self.systems.t_end:.4g} s in phase '{p.name}', before the sustain "
-                f"phase's evaluation window (desired amplitude {amp:.3g} rad{goal}); lengthen the run "
-                "(--duration) or excite faster (a more negative xi)")
+        return (
+            f"the run ended at t={self.systems.t_end:.4g} s in phase '{p.name}', before the sustain "
+            f"phase's evaluation window (desired amplitude {amp:.3g} rad{goal}); lengthen the run "
+            "(--duration) or excite faster (a more negative xi)"
+        )
 
     def info(self, b: int) -> dict[str, Any]:
         """The generator's substeps and the ramp time of system b."""
@@ -150,12 +178,25 @@ class PaperLaw(FilteredTracking):
         d = self.desired(b)
         T = len(d["q_d"])
         return DesiredTrajectory(
-            t=np.arange(T) * self.systems.dt, q_d=d["q_d"], dq_d=d["dq_d"], ddq_d=d["ddq_d"],
-            dddq_d=d["dddq_d"], tau_d=d["tau_d"], dtau_d=d["dtau_d"], theta_d=d["theta_d"],
-            dtheta_d=d["dtheta_d"], ddtheta_d=d["ddtheta_d"], xi=d["xi"], dxi=d["dxi"],
-            amplitude=d["amplitude"], phase_index=d["phase_index"], trigger_amplitude=d["trigger_amplitude"],
-            phase_spans=self.phases(b), lambda0=float(self.systems.lambda0[b]),
-            ramp=float(self.generator.sched.ramp[b]))
+            t=np.arange(T) * self.systems.dt,
+            q_d=d["q_d"],
+            dq_d=d["dq_d"],
+            ddq_d=d["ddq_d"],
+            dddq_d=d["dddq_d"],
+            tau_d=d["tau_d"],
+            dtau_d=d["dtau_d"],
+            theta_d=d["theta_d"],
+            dtheta_d=d["dtheta_d"],
+            ddtheta_d=d["ddtheta_d"],
+            xi=d["xi"],
+            dxi=d["dxi"],
+            amplitude=d["amplitude"],
+            phase_index=d["phase_index"],
+            trigger_amplitude=d["trigger_amplitude"],
+            phase_spans=self.phases(b),
+            lambda0=float(self.systems.lambda0[b]),
+            ramp=float(self.generator.sched.ramp[b]),
+        )
 
     def state_dict(self) -> dict[str, Any]:
         """The tracking state plus the generator's."""
@@ -167,9 +208,17 @@ class PaperLaw(FilteredTracking):
         self.generator.load_state_dict(state["generator"])
 
 
-def desired_trajectory(robot: SeaRobot, schedule: DampingSchedule, seed: Seed, duration: float, *,
-                       shaping: Shaping | None = None, dt: float | None = None,
-                       feedforward: str = "continuous", plain: bool = False) -> DesiredTrajectory:
+def desired_trajectory(
+    robot: SeaRobot,
+    schedule: DampingSchedule,
+    seed: Seed,
+    duration: float,
+    *,
+    shaping: Shaping | None = None,
+    dt: float | None = None,
+    feedforward: str = "continuous",
+    plain: bool = False,
+) -> DesiredTrajectory:
     """The paper law's desired trajectory alone (generator and motor filter, no plant).
 
     Args:
@@ -179,7 +228,8 @@ def desired_trajectory(robot: SeaRobot, schedule: DampingSchedule, seed: Seed, d
         duration: Run length [s].
         shaping: Eigenmode shaping (default ``shape_robot(robot)``).
         dt: Sample period [s] (default the robot's controller period).
-        feedforward, plain: As :class:`PaperLaw`.
+        feedforward: As :class:`PaperLaw`.
+        plain: As :class:`PaperLaw`.
     """
     from ..engine.backend import Backend
     from ..engine.budget import samples
@@ -187,8 +237,17 @@ def desired_trajectory(robot: SeaRobot, schedule: DampingSchedule, seed: Seed, d
     dt = robot.params.dt if dt is None else float(dt)
     steps = samples(duration, dt)
     shaping = shaping or shape_robot(robot)
-    systems = Systems(robots=(robot,), models=(robot,), shapings=(shaping,), dt=dt, substeps=1, steps=steps,
-                      backend=Backend([robot.model]), setup_errors={}, keep=True)
+    systems = Systems(
+        robots=(robot,),
+        models=(robot,),
+        shapings=(shaping,),
+        dt=dt,
+        substeps=1,
+        steps=steps,
+        backend=Backend([robot.model]),
+        setup_errors={},
+        keep=True,
+    )
     law = PaperLaw(schedule, seed, feedforward, plain)
     law.start(systems)
     law.prepare(0, steps + 1)
@@ -207,11 +266,13 @@ class TrajectoryGenerator:
         seed: Initial velocity seed.
     """
 
-    def __init__(self, robot: SeaRobot, shaping: Shaping, schedule: DampingSchedule, seed: Seed | None = None
-                 ) -> None:
+    def __init__(
+        self, robot: SeaRobot, shaping: Shaping, schedule: DampingSchedule, seed: Seed | None = None
+    ) -> None:
         self.robot, self.shaping, self.schedule, self.seed = robot, shaping, schedule, seed or Seed()
 
     def run(self, duration: float, dt: float, *, plain: bool = False) -> DesiredTrajectory:
         """The desired trajectory at the T = round(duration/dt) + 1 sample times (``plain``: see PaperLaw)."""
-        return desired_trajectory(self.robot, self.schedule, self.seed, duration, shaping=self.shaping, dt=dt,
-                                  plain=plain)
+        return desired_trajectory(
+            self.robot, self.schedule, self.seed, duration, shaping=self.shaping, dt=dt, plain=plain
+        )

@@ -31,8 +31,12 @@ class Passive(Controller):
 
     name = "passive"
 
-    def __init__(self, initial_q: ArrayLike | None = None, initial_theta: ArrayLike | None = None,
-                 torque: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        initial_q: ArrayLike | None = None,
+        initial_theta: ArrayLike | None = None,
+        torque: ArrayLike | None = None,
+    ) -> None:
         self.initial_q = None if initial_q is None else np.asarray(initial_q, float)
         self.initial_theta = None if initial_theta is None else np.asarray(initial_theta, float)
         self.torque = None if torque is None else np.asarray(torque, float)
@@ -78,8 +82,11 @@ class SetpointPD(Controller):
 
     name = "setpoint-pd"
 
-    def __init__(self, setpoint: Callable[[float], ArrayLike] | ArrayLike,
-                 velocity: Callable[[float], ArrayLike] | ArrayLike = 0.0) -> None:
+    def __init__(
+        self,
+        setpoint: Callable[[float], ArrayLike] | ArrayLike,
+        velocity: Callable[[float], ArrayLike] | ArrayLike = 0.0,
+    ) -> None:
         self.setpoint, self.velocity = setpoint, velocity
 
     @staticmethod
@@ -94,5 +101,14 @@ class SetpointPD(Controller):
 
     def control(self, k: int, t: float, state: PlantState) -> FloatArray:
         """-K_P (theta - theta_r) - K_D (dtheta - dtheta_r) + g(q*)."""
-        return pd_feedback(self._kp, self._kd, state.theta, state.dtheta, self._at(self.setpoint, t),
-                           self._at(self.velocity, t)) + self._hold
+        return (
+            pd_feedback(
+                self._kp,
+                self._kd,
+                state.theta,
+                state.dtheta,
+                self._at(self.setpoint, t),
+                self._at(self.velocity, t),
+            )
+            + self._hold
+        )

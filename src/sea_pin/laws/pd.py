@@ -19,8 +19,14 @@ from .._validation import FloatArray
 from ..errors import ConfigurationError
 
 
-def pd_feedback(kp: FloatArray, kd: FloatArray, theta: FloatArray, dtheta: FloatArray,
-                theta_d: FloatArray, dtheta_d: FloatArray) -> FloatArray:
+def pd_feedback(
+    kp: FloatArray,
+    kd: FloatArray,
+    theta: FloatArray,
+    dtheta: FloatArray,
+    theta_d: FloatArray,
+    dtheta_d: FloatArray,
+) -> FloatArray:
     """Feedback part of eq. (19), -K_P (theta - theta_d) - K_D (dtheta - dtheta_d) [Nm]."""
     return -kp * (theta - theta_d) - kd * (dtheta - dtheta_d)
 
@@ -30,11 +36,21 @@ def feedforward(motor_inertia: FloatArray, ddtheta_d: FloatArray, tau_v: FloatAr
     return motor_inertia * ddtheta_d + tau_v
 
 
-def motor_torque(kp: FloatArray, kd: FloatArray, motor_inertia: FloatArray, theta: FloatArray,
-                 dtheta: FloatArray, theta_d: FloatArray, dtheta_d: FloatArray, ddtheta_d: FloatArray,
-                 tau_v: FloatArray) -> FloatArray:
+def motor_torque(
+    kp: FloatArray,
+    kd: FloatArray,
+    motor_inertia: FloatArray,
+    theta: FloatArray,
+    dtheta: FloatArray,
+    theta_d: FloatArray,
+    dtheta_d: FloatArray,
+    ddtheta_d: FloatArray,
+    tau_v: FloatArray,
+) -> FloatArray:
     """Motor torque tau_m [Nm] of eq. (19): feedback plus feed-forward."""
-    return pd_feedback(kp, kd, theta, dtheta, theta_d, dtheta_d) + feedforward(motor_inertia, ddtheta_d, tau_v)
+    return pd_feedback(kp, kd, theta, dtheta, theta_d, dtheta_d) + feedforward(
+        motor_inertia, ddtheta_d, tau_v
+    )
 
 
 #: Feed-forward modes of the sampled controller (see :func:`stage_feedforward`).
@@ -46,8 +62,9 @@ def stage_fractions(substeps: int) -> FloatArray:
     return np.arange(2 * substeps + 1) / (2.0 * substeps)
 
 
-def stage_feedforward(ff: FloatArray, feedforward: str, substeps: int, *, first: bool = True,
-                      last: bool = True) -> FloatArray:
+def stage_feedforward(
+    ff: FloatArray, feedforward: str, substeps: int, *, first: bool = True, last: bool = True
+) -> FloatArray:
     """Sampled feed-forward ff (T, ...) at the RK4 stage times, shape (T, 2m+1, ...).
 
     Row k, column j is the feed-forward applied at t_k + u_j dt (:func:`stage_fractions`).

@@ -23,8 +23,23 @@ from .motor_filter import MotorFilter, filter_substeps, torque_rates
 from .pd import FEEDFORWARD_MODES, feedforward, pd_feedback, stage_feedforward
 
 #: Desired signals kept per sample (rows (samples, B, n) unless noted).
-SIGNALS = ("q_d", "dq_d", "ddq_d", "dddq_d", "tau_d", "dtau_d", "theta_d", "dtheta_d", "ddtheta_d",
-           "ff", "xi", "dxi", "amplitude", "trigger_amplitude", "phase_index")
+SIGNALS = (
+    "q_d",
+    "dq_d",
+    "ddq_d",
+    "dddq_d",
+    "tau_d",
+    "dtau_d",
+    "theta_d",
+    "dtheta_d",
+    "ddtheta_d",
+    "ff",
+    "xi",
+    "dxi",
+    "amplitude",
+    "trigger_amplitude",
+    "phase_index",
+)
 
 
 @dataclass(frozen=True)
@@ -70,7 +85,8 @@ class FilteredTracking(Controller):
     def __init__(self, feedforward: str = "continuous") -> None:
         if feedforward not in FEEDFORWARD_MODES:
             raise ConfigurationError(
-                f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}")
+                f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}"
+            )
         self.feedforward = feedforward
 
     # ------------------------------------------------------------------ subclass API
@@ -99,31 +115,48 @@ class FilteredTracking(Controller):
         if len(ms) > 1:
             raise ConfigurationError(
                 f"the systems need different filter substeps {sorted(ms)} (h K/D <= 0.5); run "
-                "them in separate batches (sea_pin.studies.sweep groups them)")
+                "them in separate batches (sea_pin.studies.sweep groups them)"
+            )
         self._filter_m = ms.pop()
         self.m = self.motion_substeps(systems)
         self.omega0 = np.sqrt(np.where(np.isfinite(systems.lambda0), systems.lambda0, 1.0))
         self._kp, self._kd, self._B = systems.kp, systems.kd, systems.B
         first = self.motion_start()
-        tau, dtau, ddtau = torque_rates(systems.backend.rnea, self.omega0, first.q, first.dq, first.ddq,
-                                        first.dddq, first.ddddq)
+        tau, dtau, ddtau = torque_rates(
+            systems.backend.rnea, self.omega0, first.q, first.dq, first.ddq, first.dddq, first.ddddq
+        )
         self.delta = self.filter.initial_delta(tau[0])
         self.buffer: dict[str, FloatArray] = {}
         self.buffer_start = 0
         self.generated = 0
         self._append(first, tau, dtau, ddtau, self.delta[None])
         self.record: dict[str, list[FloatArray]] | None = (
-            {k: [v] for k, v in self.buffer.items()} if systems.keep else None)
+            {k: [v] for k, v in self.buffer.items()} if systems.keep else None
+        )
         b = self.buffer
         return np.concatenate((b["q_d"][0], b["dq_d"][0], b["theta_d"][0], b["dtheta_d"][0]), axis=1)
 
-    def _append(self, chunk: LinkChunk, tau: FloatArray, dtau: FloatArray, ddtau: FloatArray | None,
-                delta: FloatArray) -> dict[str, FloatArray]:
+    def _append(
+        self, chunk: LinkChunk, tau: FloatArray, dtau: FloatArray, ddtau: FloatArray | None, delta: FloatArray
+    ) -> dict[str, FloatArray]:
         th, dth, ddth = self.filter.motor_trajectory(chunk.q, chunk.dq, chunk.ddq, delta, tau, dtau, ddtau)
-        rows = {"q_d": chunk.q, "dq_d": chunk.dq, "ddq_d": chunk.ddq, "dddq_d": chunk.dddq, "tau_d": tau,
-                "dtau_d": dtau, "theta_d": th, "dtheta_d": dth, "ddtheta_d": ddth,
-                "ff": feedforward(self._B, ddth, tau), "xi": chunk.xi, "dxi": chunk.dxi,
-                "amplitude": chunk.amplitude, "trigger_amplitude": chunk.trigger, "phase_index": chunk.phase}
+        rows = {
+            "q_d": chunk.q,
+            "dq_d": chunk.dq,
+            "ddq_d": chunk.ddq,
+            "dddq_d": chunk.dddq,
+            "tau_d": tau,
+            "dtau_d": dtau,
+            "theta_d": th,
+            "dtheta_d": dth,
+            "ddtheta_d": ddth,
+            "ff": feedforward(self._B, ddth, tau),
+            "xi": chunk.xi,
+            "dxi": chunk.dxi,
+            "amplitude": chunk.amplitude,
+            "trigger_amplitude": chunk.trigger,
+            "phase_index": chunk.phase,
+        }
         for key, value in rows.items():
             old = self.buffer.get(key)
             self.buffer[key] = value if old is None else np.concatenate((old, value))
@@ -142,8 +175,9 @@ class FilteredTracking(Controller):
         deltas = self.filter.integrate(self.delta, tau_st.reshape((G * self.m, 4) + tau_st.shape[3:]), h)
         delta = deltas[self.m - 1 :: self.m]
         self.delta = deltas[-1]
-        tau, dtau, ddtau = torque_rates(self.systems.backend.rnea, self.omega0, chunk.q, chunk.dq, chunk.ddq,
-                                        chunk.dddq, chunk.ddddq)
+        tau, dtau, ddtau = torque_rates(
+            self.systems.backend.rnea, self.omega0, chunk.q, chunk.dq, chunk.ddq, chunk.dddq, chunk.ddddq
+        )
         rows = self._append(chunk, tau, dtau, ddtau, delta)
         if self.record is not None:
             for key, value in rows.items():
@@ -161,8 +195,9 @@ class FilteredTracking(Controller):
             self.buffer_start = keep_from
         lo = keep_from - self.buffer_start
         hi = min(k1, last) - self.buffer_start + 1
-        stages = stage_feedforward(self.buffer["ff"][lo:hi], self.feedforward, self.systems.substeps,
-                                   first=k0 == 0, last=k1 > last)
+        stages = stage_feedforward(
+            self.buffer["ff"][lo:hi], self.feedforward, self.systems.substeps, first=k0 == 0, last=k1 > last
+        )
         self._ff_stages = np.swapaxes(stages, 1, 2)  # (samples, B, 2m + 1, n)
         self._k0 = k0
         self._theta_d = self.buffer["theta_d"]
@@ -188,9 +223,15 @@ class FilteredTracking(Controller):
 
     def state_dict(self) -> dict[str, Any]:
         """Filter state, buffers and recorded signals (for checkpoints)."""
-        return {"delta": self.delta.copy(), "buffer": dict(self.buffer), "buffer_start": self.buffer_start,
-                "generated": self.generated, "failures": dict(self.failures), "window": self.window.copy(),
-                "record": None if self.record is None else {k: list(v) for k, v in self.record.items()}}
+        return {
+            "delta": self.delta.copy(),
+            "buffer": dict(self.buffer),
+            "buffer_start": self.buffer_start,
+            "generated": self.generated,
+            "failures": dict(self.failures),
+            "window": self.window.copy(),
+            "record": None if self.record is None else {k: list(v) for k, v in self.record.items()},
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`."""

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._io import atomic_write
+from .._io import atomic_write, atomic_write_text
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
@@ -553,10 +553,10 @@ def run_sweep(
                float(npts) * steps, "coarsen the grid or shorten the runs")
     grid = [(i, j) for i in range(k1a.size) for j in range(k2a.size)]
     all_k = stiffness_vectors(robot, js, np.array([[k1a[i], k2a[j]] for i, j in grid]))
-    if base.substeps is None:
-        base = base.replace(substeps=grid_substeps(base, all_k))
-    check_work(f"a {k1a.size} x {k2a.size} sweep at {base.substeps} plant substeps",
-               float(npts) * steps * float(base.substeps), "coarsen the grid, shorten the runs or lower the stiffness")
+    substeps = grid_substeps(base, all_k) if base.substeps is None else int(base.substeps)
+    base = base.replace(substeps=substeps)
+    check_work(f"a {k1a.size} x {k2a.size} sweep at {substeps} plant substeps", float(npts) * steps * substeps,
+               "coarsen the grid, shorten the runs or lower the stiffness")
     points_dir = ckpt_dir = None
     done: dict[tuple[int, int], RunResult] = {}
     if out_dir is not None:
@@ -577,7 +577,7 @@ def run_sweep(
                 i, j = grid[p]
                 text = json.dumps(json_safe({"i": i, "j": j, **rec.summary, "final_state": rec.final_state}),
                                   allow_nan=False)
-                atomic_write(_point_path(points_dir, i, j), lambda f, text=text: f.write(text.encode()))
+                atomic_write_text(_point_path(points_dir, i, j), text)
             results[p] = rec if keep_trajectories else rec.without_trajectory()
 
     try:
