@@ -19,7 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from sea_pin.dynamics.shaping import shape_robot
-from sea_pin.studies.experiment import Experiment, auto_substeps
+from sea_pin.engine.loop import auto_substeps
+from sea_pin.studies.experiment import Experiment
 
 
 def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
@@ -34,10 +35,11 @@ def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
     shaping = shape_robot(robot, mode=experiment.mode)
     lam, w = shaping.lambda0, math.sqrt(shaping.lambda0)
     q_star = np.array(robot.q_star)
-    sched = experiment.resolved_schedule().start(robot.n, lam)
+    sched = experiment.resolved_schedule().start(robot.n, [lam])  # one system
+    one = np.array([0])
     dt = p.dt
     m = max(1, math.ceil(dt * float(np.max(K / D)) / 0.5 - 1e-12))
-    S = experiment.substeps or auto_substeps(robot, shaping)
+    S = experiment.substeps or int(auto_substeps(robot))
     steps = int(round(experiment.duration / dt))
 
     def mass(q):
@@ -50,15 +52,15 @@ def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
 
     def gen_rhs(t, s):
         q, dq, delta = s
-        ddq = gen_accel(q, dq, sched.xi(t)[0][0])
+        ddq = gen_accel(q, dq, sched.xi(t)[0][0, 0])
         tau = mass(q) @ ddq + pin.nonLinearEffects(model, data, q, dq)
         return np.array([dq, ddq, (tau - K * delta) / D])
 
     def desired(s, t):
         q, dq, delta = s
-        xi, dxi, _ = sched.xi(t)
-        ddq = gen_accel(q, dq, xi[0])
-        dddq = -2.0 * w * (dxi[0] * dq + xi[0] * ddq) - lam * dq
+        xi, dxi, _ = (v[0, 0] for v in sched.xi(t))
+        ddq = gen_accel(q, dq, xi)
+        dddq = -2.0 * w * (dxi * dq + xi * ddq) - lam * dq
         M = mass(q)
         tau = M @ ddq + pin.nonLinearEffects(model, data, q, dq)
         dtdq, dtdv, _ = pin.computeRNEADerivatives(model, data, q, dq, ddq)
@@ -86,7 +88,7 @@ def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
         return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
     v0 = experiment.resolved_seed().velocity(shaping)
-    xi0 = sched.xi(0.0)[0][0]
+    xi0 = sched.xi(0.0)[0][0, 0]
     tau0 = mass(q_star) @ gen_accel(q_star, v0, xi0) + pin.nonLinearEffects(model, data, q_star, v0)
     g = np.array([q_star, v0, tau0 / K])
     cur = desired(g, 0.0)
@@ -99,8 +101,11 @@ def run_baseline(experiment: Experiment) -> dict[str, np.ndarray]:
         t = k * dt
         for s in range(m):
             g = rk4(gen_rhs, t + s * dt / m, g, dt / m)
-        # the core's (predictive) amplitude trigger
-        sched.advance((k + 1) * dt, sched.trigger_amplitude(g[0] - q_star, g[1], (k + 1) * dt))
+        # the core's (predictive) amplitude trigger, where the phase waits for it
+        t1 = (k + 1) * dt
+        amp = sched.trigger_amplitude((g[0] - q_star)[None], g[1][None], t1, one)
+        if sched.pending(t1)[0]:
+            sched.advance(t1, amp, one)
         nxt = desired(g, (k + 1) * dt)
         ff = 0.5 * (cur[2] + nxt[2])
         tau_m = -kp * (x[2] - cur[0]) - kd * (x[3] - cur[1]) + ff

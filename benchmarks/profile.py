@@ -1,7 +1,7 @@
-"""Profile W1 (the reference path) or W2 (the batched engine) with pyinstrument.
+"""Profile W1 (a single run) or W2 (a sweep batch) on the engine with pyinstrument.
 
 Usage: ``python benchmarks/profile.py w1|w2 [--duration S] [--stride N]`` (needs
-``pip install -e ".[bench]"``). Prints pyinstrument's call tree; W2 runs the batched engine
+``pip install -e ".[bench]"``). Prints pyinstrument's call tree; W2 runs one engine batch
 on every N-th grid value of each axis (default 3: 144 of the 1296 points) for S seconds
 (default 10, the workload's length).
 """
@@ -12,10 +12,9 @@ import argparse
 
 import numpy as np
 from pyinstrument import Profiler
-from sea_pin.engine.batch import run_batch
 
 from sea_pin.studies.experiment import Experiment, run_experiment
-from sea_pin.studies.sweep import grid_substeps
+from sea_pin.studies.sweep import grid_substeps, run_points
 
 
 def main() -> None:
@@ -36,7 +35,7 @@ def main() -> None:
         grid = np.array([[a, b] for a in full[:: args.stride] for b in full[:: args.stride]])
 
         def work() -> object:
-            return run_batch(exp, grid)
+            return run_points(exp, grid)
     profiler = Profiler()
     with profiler:
         work()
