@@ -164,11 +164,7 @@ def w2(repeats, stride, workers, baseline_points, before):
     if before is not None:
         old1 = statistics.median(before.run(BEFORE_W2, stride, 1) for _ in range(repeats))
         rows.append(row(f"`run_sweep` before the engine ({before.rev}), 1 process", old1))
-    # one process, with tracemalloc on (numpy reports its buffers; <1 % overhead here)
-    tracemalloc.start()
     t1, res = timed(sweep, repeats)
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     rows.append(row("`run_sweep` (the engine), 1 process", t1))
     ratios = [] if before is None else [("1 process", t1 / old1)]
@@ -188,8 +184,15 @@ def w2(repeats, stride, workers, baseline_points, before):
     for name, r in ratios:
         print(f"now / before ({name}): {r:.3f}")
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"peak memory of the {points}-point sweep in one process: {peak / 2**20:.1f} MiB traced "
-          f"(tracemalloc), process max RSS {rss:.0f} MiB; worker/child max RSS {child:.0f} MiB")
+    # memory, apart from the timings (tracemalloc slows numpy's allocations): the same grid with
+    # runs of a tenth of the length; only per-point summaries and one time chunk are kept, so the
+    # peak does not grow with the run's length
+    tracemalloc.start()
+    run_sweep(exp.replace(duration=1.0), k, k, progress=False, batch_size=points)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    print(f"memory of the {points}-point sweep in one process: max RSS {rss:.0f} MiB (10 s runs), "
+          f"{peak / 2**20:.1f} MiB traced by tracemalloc (1 s runs); worker/child max RSS {child:.0f} MiB")
 
 
 def main():

@@ -204,7 +204,7 @@ class AffineRK4:
         """
         return self.advance(x, u, 1).copy()
 
-    def advance(self, x: FloatArray, U: FloatArray, steps: int) -> FloatArray:
+    def advance(self, x: FloatArray, U: FloatArray, steps: int, record: bool = True) -> FloatArray:
         """States after ``steps`` steps from x (systems, 4n).
 
         Every stage's (q, dq, tau, dtheta) goes to :attr:`record`, (steps, 4, systems, 5n), and
@@ -216,6 +216,7 @@ class AffineRK4:
             U: Motor torques at the 2 steps + 1 stage times, (systems, 2 steps + 1, n); step s
                 uses rows 2s, 2s+1 (twice) and 2s+2.
             steps: Number of steps.
+            record: Fill :attr:`record` (a batch of one always does: it costs nothing there).
 
         Returns:
             The states after the steps, (systems, 4n): a buffer that the next call overwrites.
@@ -237,16 +238,17 @@ class AffineRK4:
                 np.dot(out1, s0, out=nxt)
                 x1[:] = nxt
             return self._next
-        record = self.record
+        rec = self.record
         s[:, : 4 * n] = x
         for j in range(steps):
             s[:, 4 * n : 7 * n] = U[:, 2 * j : 2 * j + 3].reshape(self.nb, 3 * n)
             for i, W in enumerate(self.stages):
                 z = np.matmul(W, s[:, : (7 + i) * n, None])[:, :, 0]
                 s[:, (7 + i) * n : (8 + i) * n] = self.aba(z[:, :n], z[:, n : 2 * n], z[:, 2 * n : 3 * n])
-                record[j, i, :, : 4 * n] = z
-            if j == 0:
-                record[0, 0, :, 4 * n :] = s[:, 7 * n : 8 * n]
+                if record:
+                    rec[j, i, :, : 4 * n] = z
+            if j == 0 and record:
+                rec[0, 0, :, 4 * n :] = s[:, 7 * n : 8 * n]
             np.matmul(self.out, s[:, :, None], out=self._next[:, :, None])
             s[:, : 4 * n] = self._next
         return self._next

@@ -201,6 +201,7 @@ def simulate(
     threads: int | None = None,
     checkpoint: Checkpoint | None = None,
     progress: Callable[[float], None] | None = None,
+    energy: bool = True,
 ) -> Any:
     """Run a law on one robot or on a batch of robots (same model, any SEA parameters).
 
@@ -219,6 +220,7 @@ def simulate(
         threads: Pinocchio threads (default one).
         checkpoint: Save the state at chunk boundaries and resume from it.
         progress: Called after every chunk with the simulated system-seconds it added.
+        energy: Account the motor energy (elastic and rigid, SPEC §10) in the results.
 
     Returns:
         A :class:`~sea_pin.engine.results.RunResult` for a single robot, else a list of them.
@@ -235,7 +237,8 @@ def simulate(
         keep=keep,
         threads=threads,
     )
-    results = Engine(systems, law, chunk=chunk, threads=threads).run(checkpoint=checkpoint, progress=progress)
+    engine = Engine(systems, law, chunk=chunk, threads=threads, energy=energy)
+    results = engine.run(checkpoint=checkpoint, progress=progress)
     return results[0] if single else results
 
 
@@ -247,12 +250,19 @@ class Engine:
         law: The law.
         chunk: Samples per time chunk (default from :data:`CHUNK_SYSTEM_SAMPLES`).
         threads: Pinocchio threads of the plant's backend.
+        energy: Account the motor energy (:class:`~sea_pin.engine.metrics.EnergyAccumulator`).
     """
 
     def __init__(
-        self, systems: Systems, law: Controller, *, chunk: int | None = None, threads: int | None = None
+        self,
+        systems: Systems,
+        law: Controller,
+        *,
+        chunk: int | None = None,
+        threads: int | None = None,
+        energy: bool = True,
     ) -> None:
-        self.systems, self.law = systems, law
+        self.systems, self.law, self.account_energy = systems, law, energy
         nb, n = systems.nb, systems.n
         self.n, self.nb = n, nb
         if chunk is None:
@@ -376,7 +386,7 @@ class Engine:
         XS = np.empty((C, self.nb, 4 * n))
         TM = np.empty((C, self.nb, n))
         UU = np.empty((C, self.nb, 2 * S + 1, n))
-        record = np.zeros((C, S, 4, self.nb, 5 * n))
+        record = np.zeros((C, S, 4, self.nb, 5 * n) if self.account_energy else (C, 0, 0, 0, 0))
         step = self.step
         x = np.array(x)
         state = PlantState(x[:, :n], x[:, n : 2 * n], x[:, 2 * n : 3 * n], x[:, 3 * n :])  # views of x
@@ -397,8 +407,9 @@ class Engine:
             UU[c] = U
             if k + 1 >= T or not alive.any():
                 continue
-            x[:] = step.advance(x, U, S)
-            record[c] = step.record
+            x[:] = step.advance(x, U, S, self.account_energy)
+            if self.account_energy:
+                record[c] = step.record
             bad = diverged(x) & alive
             if bad.any():
                 for b in np.flatnonzero(bad).tolist():
@@ -410,6 +421,8 @@ class Engine:
         q, dq, th, dth = XS[..., :n], XS[..., n : 2 * n], XS[..., 2 * n : 3 * n], XS[..., 3 * n :]
         t = (k0 + np.arange(C)) * dt
         self.acc.update(t, dt, q, dq, th, dth, TM, law.window, law.reference(k0, k1))
+        if not self.account_energy:
+            return x
         last = None
         if k1 >= T:  # the run's last sample is not stepped over: its link acceleration directly
             tau = spring_torque(q[-1], dq[-1], th[-1], dth[-1], self.K, self.D)
@@ -473,7 +486,7 @@ class Engine:
             status = "limit" if exceeded else "ok"
             reason = "" if not exceeded else "limits exceeded: " + ", ".join(exceeded)
         max_amp, sustain_amp = self.acc.amplitudes(b)
-        energy = None if metrics is None else self.energy.report(b, metrics.window)
+        energy = None if metrics is None or not self.account_energy else self.energy.report(b, metrics.window)
         trajectory = None
         if s.keep:
             XS = np.concatenate([a for a, _ in kept])[:, b]

@@ -443,9 +443,9 @@ class EnergyAccumulator:
         self.rigid = {k: Trapezoid((nb,)) for k in ("positive", "net", "copper", "electrical")}
         self.rigid_peaks = {"power": np.full(nb, -np.inf), "torque": np.zeros(nb)}
 
-    def _motor(self, tau: FloatArray, speed: FloatArray) -> dict[str, FloatArray]:
-        """Per-joint integrands of the motor model at torques tau and speeds (..., B, n)."""
-        p = self.p
+    def _motor(self, tau: FloatArray, speed: FloatArray, systems: Any) -> dict[str, FloatArray]:
+        """Per-joint integrands of the motor model at torques tau and speeds (N, ..., n) of ``systems``."""
+        p = {k: v[systems] for k, v in self.p.items()}
         i = en.motor_current(tau, p["gear_ratio"], p["torque_constant"], p["gearbox_efficiency"])
         mech = en.mechanical_power(tau, speed)
         return {
@@ -485,51 +485,49 @@ class EnergyAccumulator:
             last_ddq: The link acceleration at the run's last sample if this chunk holds it.
         """
         n = q.shape[-1]
-        C, S = record.shape[:2]
+        S = record.shape[1]
         known = np.isfinite(window[:, 0])
         lo, hi = window[:, 0] - 0.5 * dt, window[:, 1] + 0.5 * dt
         if stepped:
-            rec = record[:stepped]
+            # stage values (C, B, S, 4, n): the torque of stage j of step s is U's row 2s + (0, 1, 1, 2)[j]
+            rec = np.moveaxis(record[:stepped], 3, 1)
             u_idx = (2 * np.arange(S)[:, None] + np.array([0, 1, 1, 2])[None]).ravel()
-            Us = np.moveaxis(
-                U[:stepped][:, :, u_idx].reshape(stepped, U.shape[1], S, 4, n), 1, 3
-            )  # (C,S,4,B,n)
+            Us = U[:stepped][:, :, u_idx].reshape(stepped, U.shape[1], S, 4, n)
             sdq, sdth = rec[..., n : 2 * n], rec[..., 3 * n : 4 * n]
-            w = en.stage_weights(h)[None, None, :, None, None]
-            f = self._motor(Us, sdth)
-            ts = t[:stepped, None]
-            inside = known[None] & (ts >= lo[None]) & (ts + dt <= hi[None])  # (C, B)
-            for key in self.window:
-                per_interval = np.sum(w * f[key], axis=(1, 2))  # (C, B, n)
-                self.window[key] = _running_sum(self.window[key], np.where(inside, per_interval.sum(-1), 0.0))
-            net = np.sum(w * f["net"], axis=(1, 2)).sum(-1)
-            damp = np.sum(w * en.damping_power(sdq, sdth, self.p["damping"]), axis=(1, 2)).sum(-1)
+            w = en.stage_weights(h)[:, None]  # (4, 1)
+            power = en.mechanical_power(Us, sdth)
+            # the whole run: net work and damping loss of every interval (the bookkeeping)
+            net = np.sum(w * power, axis=(2, 3)).sum(-1)  # (C, B)
+            damp = np.sum(w * en.damping_power(sdq, sdth, self.p["damping"][:, None, None]), axis=(2, 3)).sum(-1)
             self.run["net"] = _running_sum(self.run["net"], net)
             self.run["damping"] = _running_sum(self.run["damping"], damp)
-            stage_in = inside[:, None, None]  # (C, 1, 1, B)
-            total = f["net"].sum(-1)
-            self.peaks["power"] = np.maximum(
-                self.peaks["power"], np.max(np.where(stage_in, total, -np.inf), axis=(0, 1, 2))
-            )
-            self.peaks["torque"] = np.maximum(
-                self.peaks["torque"],
-                np.max(np.where(stage_in[..., None], np.abs(Us), 0.0), axis=(0, 1, 2, 4)),
-            )
-        # rigid baseline on the samples
-        ddq = record[:, 0, 0, :, 4 * n :].copy()
-        if last_ddq is not None:
-            ddq[-1] = last_ddq
-        tau = en.rigid_torque(self.rnea, q, dq, ddq, self.p["motor_inertia"])
-        g = self._motor(tau, dq)
+            # the window: intervals with both ends inside it
+            ts = t[:stepped, None]
+            cs, bs = np.nonzero(known[None] & (ts >= lo[None]) & (ts + dt <= hi[None]))
+            if cs.size:
+                f = self._motor(Us[cs, bs], sdth[cs, bs], bs[:, None, None])
+                for key in self.window:
+                    np.add.at(self.window[key], bs, np.sum(w * f[key], axis=(1, 2)).sum(-1))
+                np.maximum.at(self.peaks["power"], bs, np.max(power[cs, bs].sum(-1), axis=(1, 2)))
+                np.maximum.at(self.peaks["torque"], bs, np.max(np.abs(Us[cs, bs]), axis=(1, 2, 3)))
+        # rigid baseline on the samples of the window
         in_w = known[None] & (t[:, None] >= lo[None]) & (t[:, None] <= hi[None])
+        values = {key: np.zeros(in_w.shape) for key in self.rigid}
+        cs, bs = np.nonzero(in_w)
+        if cs.size:
+            ddq = record[cs, 0, 0, bs, 4 * n :]
+            if last_ddq is not None:
+                at_end = cs == len(t) - 1
+                ddq[at_end] = last_ddq[bs[at_end]]
+            tau = en.rigid_torque(lambda *a: self.rnea(*a, systems=bs), q[cs, bs], dq[cs, bs], ddq,
+                                  self.p["motor_inertia"][bs])
+            g = self._motor(tau, dq[cs, bs], bs)
+            for key in values:
+                values[key][cs, bs] = g[key].sum(-1)
+            np.maximum.at(self.rigid_peaks["power"], bs, g["net"].sum(-1))
+            np.maximum.at(self.rigid_peaks["torque"], bs, np.max(np.abs(tau), axis=-1))
         for key, acc in self.rigid.items():
-            acc.add(t, g[key].sum(-1), in_w)
-        self.rigid_peaks["power"] = np.maximum(
-            self.rigid_peaks["power"], np.max(np.where(in_w, g["net"].sum(-1), -np.inf), axis=0)
-        )
-        self.rigid_peaks["torque"] = np.maximum(
-            self.rigid_peaks["torque"], np.max(np.where(in_w[..., None], np.abs(tau), 0.0), axis=(0, 2))
-        )
+            acc.add(t, values[key], in_w)
 
     def report(self, b: int, window: tuple[float, float]) -> en.EnergyReport:
         """System b's energy over its window."""
