@@ -79,6 +79,27 @@ def test_panels_need_a_controlled_run():
         plotting.hardware_panels(passive)
 
 
+def test_run_panels_of_a_law_without_desired_motion_mark_only_near_limits():
+    import sea_pin
+
+    res = sea_pin.simulate(sea_pin.load_robot("paper-hw"), sea_pin.SetpointPD([0.1, -0.05]), 0.3)
+    fig = plotting.run_panels(res)
+    ax_q, _, ax_d, ax_tau = main_axes(fig)
+    T = len(res.t)
+    assert len(series(ax_q, T)) == 4  # (link, motor) x 2 joints, no q_d
+    np.testing.assert_array_equal(series(ax_tau, T)[0].get_ydata(), res.tau_m[:, 0])
+
+    def marks(ax):
+        ys = [ln.get_ydata() for ln in ax.get_lines()]
+        return sorted({float(y[0]) for y in ys if len(y) == 2 and y[0] == y[1]})
+
+    # the step saturates the 20 Nm motors (marked), the springs stay below a quarter of their
+    # 0.35 rad limit (not marked)
+    assert np.max(np.abs(res.tau_m)) > 20.0 and np.max(np.abs(res.theta - res.q)) < plotting.NEAR_LIMIT * 0.35
+    assert marks(ax_tau) == [-20.0, 20.0] and marks(ax_d) == []
+    assert "setpoint-pd law: limit" in fig.get_suptitle() and "n/a" in fig.get_suptitle()  # no beta
+
+
 def test_heat_map_orientation_and_argmax_mark():
     k1 = np.array([100.0, 200.0, 300.0])
     k2 = np.array([100.0, 500.0])

@@ -207,6 +207,21 @@ def test_deflection_colours(robot):
     np.testing.assert_allclose(sent["/meshcat/sea_pin/link/visuals/link2_0"], LINK_RGBA)
 
 
+def test_legend_names_what_the_viewer_draws(robot):
+    viewer, _ = recording_viewer(robot, link_color=LINK_RGBA, ghost_color=GHOST_RGBA)
+    assert viewer.legend() == [("links q", LINK_RGBA), ("motor ghost θ (motor positions)", GHOST_RGBA),
+                               ("desired path of q_d (end effector)", (0.0, 0.65, 0.2, 1.0))]
+    without = [label for label, _ in viewer.legend(desired=False)]
+    assert without == ["links q", "motor ghost θ (motor positions)"]
+    viewer, _ = recording_viewer(robot, show_desired="robot", deflection_colors=True)
+    labels = [label for label, _ in viewer.legend()]
+    assert labels == ["links q (model colours)", "motor ghost θ (motor positions)",
+                      "link red: spring deflection |θ - q| at its limit",
+                      "desired path of q_d (end effector)", "desired robot at q_d"]
+    viewer, _ = recording_viewer(robot, show_desired=False)
+    assert len(viewer.legend()) == 2
+
+
 def test_record_frames_match_the_run(robot, result):
     viewer, _ = recording_viewer(robot, show_desired="robot")
     anim = viewer.record(result, fps=FPS)
@@ -321,7 +336,8 @@ def test_viewer_without_viewer_starts_and_stops_its_own_server(robot):
     with SeaViewer(robot) as viewer:
         proc = viewer.viewer.window.server_proc
         assert viewer.url.startswith("http://127.0.0.1:") and proc.poll() is None
-    assert proc.poll() is not None
+    # asked to stop, the server exits cleanly (a notebook shows no "exit code -9")
+    assert proc.returncode == 0
 
 
 # ------------------------------------------------------------------ the standalone page
@@ -346,6 +362,10 @@ def test_page_renders_both_robots_in_chromium(page, result, tmp_path):
     assert img.std() > 10, "blank frame"
     assert blue_pixels(img) > 500, "the links (blue) are not visible"
     assert orange_pixels(img) > 500, "the motor ghost (orange) is not visible"
+    # the legend (top left) and the time bar (bottom) are drawn: dark text on the white page
+    dark = img.max(axis=-1) < 100
+    assert dark[:60, :250].sum() > 100, "no legend"
+    assert dark[-30:].sum() > 100, "no time bar"
 
 
 @pytest.mark.browser
@@ -357,6 +377,44 @@ def test_page_reports_the_animation_it_parsed(page, result, tmp_path):
         assert f'<span class="property-name">{control}</span>' in dom
     assert abs(float(info["animation-duration"]) - result.t[-1]) <= 1 / FPS
     assert int(info["animation-clips"]) == 4 * 2  # one clip per moving geometry: 4 x (link, motor)
+    # sea_pin's own controls, outside meshcat's closed panel: legend, slider and time readout
+    legend = re.search(r'<div id="sea-pin-legend">(.*?)</div></div>', dom).group(1)
+    assert re.findall(r"</span>([^<]+)", legend) == [
+        "links q", "motor ghost θ (motor positions)", "desired path of q_d (end effector)"]
+    assert '<input id="sea-pin-time" type="range"' in dom
+    readout = re.search(r'<span id="sea-pin-readout">t = ([0-9.]+) s / ([0-9.]+) s</span>', dom)
+    assert readout and float(readout.group(2)) == pytest.approx(result.t[-1])
+    assert 0.0 < float(readout.group(1)) <= result.t[-1] and float(info["time"]) == float(readout.group(1))
+
+
+@pytest.mark.browser
+def test_page_time_slider_seeks_the_run(page, robot, result, tmp_path):
+    from test_docs import DevTools  # Chromium over the DevTools pipe
+
+    browser = DevTools(tmp_path / "profile")
+    try:
+        browser.open(page, settle=0.5)
+        state = browser.evaluate(
+            "(() => { const s = document.getElementById('sea-pin-time');"
+            " s.value = '1'; s.dispatchEvent(new Event('input'));"
+            " const node = viewer.scene_tree.find(['meshcat', 'sea_pin', 'motor', 'visuals', 'link2_0']);"
+            " const box = document.getElementById('sea-pin-timebar').getBoundingClientRect();"
+            " return {readout: document.getElementById('sea-pin-readout').textContent, max: Number(s.max),"
+            " playing: viewer.animator.playing, position: node.object.position.toArray(),"
+            " bar: [box.top, box.bottom, window.innerHeight]}; })()")
+        problems = browser.problems()
+    finally:
+        browser.close()
+    assert problems == []
+    assert state["readout"] == "t = 1.000 s / 2.000 s" and not state["playing"]
+    assert state["max"] == pytest.approx(animation_duration(page.read_text()))
+    top, bottom, height = state["bar"]
+    assert 0 < top < bottom <= height  # on screen without opening any control
+    # the ghost of link 2 is where the recording puts it at t = 1 s (frame 30)
+    viewer, _ = recording_viewer(robot)
+    clip = viewer.record(result, fps=FPS).clips[
+        meshcat.path.Path(("meshcat", "sea_pin", "motor", "visuals", "link2_0"))]
+    np.testing.assert_allclose(state["position"], clip.tracks["position"].values[30], atol=1e-6)
 
 
 @pytest.mark.browser

@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write
+from .._optional import import_optional
 from .._validation import FloatArray
 from ..dynamics.energy import EnergyBlock, EnergyReport
-from ..errors import SeaPinError
+from ..errors import ConfigurationError, SeaPinError
 from ..laws.tracking import DesiredTrajectory
 from .metrics import LimitCheck, Metrics
 
@@ -172,6 +173,74 @@ class RunResult:
         """The same record without its time series (what a sweep keeps)."""
         return replace(self, trajectory=None)
 
+    def _duration(self) -> float | None:
+        """Length of the run [s]: its last sample, else the end of its last phase (``None`` if unknown)."""
+        if self.trajectory is not None and len(self.trajectory.t):
+            return float(self.trajectory.t[-1])
+        return max((float(end) for _, _, end in self.phases), default=None)
+
+    # ------------------------------------------------------------------ notebooks
+    def plot(self, kind: str = "overview") -> Any:
+        """A matplotlib Figure of the time series (built without pyplot: the backend is left alone).
+
+        Args:
+            kind: "overview" (any law: positions, velocities, spring deflection, motor
+                torque; :func:`~sea_pin.views.plotting.run_panels`), "simulation" (Fig. 6:
+                links vs motors, xi, lambda_1; :func:`~sea_pin.views.plotting.simulation_panels`)
+                or "hardware" (Fig. 7: desired vs simulated and the tracking errors;
+                :func:`~sea_pin.views.plotting.hardware_panels`); the last two need a law
+                with a desired trajectory.
+
+        Raises:
+            ConfigurationError: An unknown ``kind``, or one that needs a desired trajectory.
+            AttributeError: The result keeps no time series (a sweep point).
+        """
+        from ..views import plotting
+
+        panels = {"overview": plotting.run_panels, "simulation": plotting.simulation_panels,
+                  "hardware": plotting.hardware_panels}
+        if kind not in panels:
+            raise ConfigurationError(f"kind={kind!r}: expected one of {list(panels)}")
+        self._series()
+        return panels[kind](self)
+
+    def to_dataframe(self) -> Any:
+        """The time series as a pandas DataFrame indexed by time ``t`` [s] (extra ``sea_pin[pandas]``).
+
+        Columns, joint numbers from 1 as in the paper: ``q_i``, ``dq_i``, ``theta_i``,
+        ``dtheta_i`` [rad, rad/s], ``tau_m_i`` [Nm], ``lambda1`` [1/s^2] and ``phase`` (the
+        name of the law's phase at t); for laws with a desired trajectory also ``q_d_i``,
+        ``dq_d_i``, ``theta_d_i``, ``dtheta_d_i`` [rad, rad/s], ``tau_d_i`` [Nm], ``xi_i`` [-]
+        and ``amplitude`` [rad].
+
+        Raises:
+            MissingDependencyError: pandas is not installed.
+            AttributeError: The result keeps no time series (a sweep point).
+        """
+        pd = import_optional("pandas", "pandas", feature="RunResult.to_dataframe()")
+        tr = self._series()
+        columns: dict[str, FloatArray] = {}
+
+        def joints(name: str, x: FloatArray) -> None:
+            for i in range(x.shape[1]):
+                columns[f"{name}_{i + 1}"] = x[:, i]
+
+        for name in ("q", "dq", "theta", "dtheta", "tau_m"):
+            joints(name, getattr(tr, name))
+        if len(tr.lambda1) == len(tr.t):
+            columns["lambda1"] = tr.lambda1
+        d = tr.desired
+        if d is not None:
+            for name in ("q_d", "dq_d", "theta_d", "dtheta_d", "tau_d", "xi"):
+                joints(name, getattr(d, name))
+            columns["amplitude"] = d.amplitude
+        frame = pd.DataFrame(columns, index=pd.Index(tr.t, name="t"))
+        if self.phases:
+            starts = np.array([start for _, start, _ in self.phases])
+            names = np.array([name for name, _, _ in self.phases], dtype=object)
+            frame["phase"] = names[np.clip(np.searchsorted(starts, tr.t, side="right") - 1, 0, None)]
+        return frame
+
     # ------------------------------------------------------------------ summary
     @property
     def summary(self) -> dict[str, Any]:
@@ -213,7 +282,9 @@ class RunResult:
             return "None" if x is None else f"{x:.4g}"
 
         series = "" if self.trajectory is None else f", {len(self.trajectory.t)} samples"
-        return (f"RunResult(robot={self.robot!r}, law={self.law!r}, status={self.status!r}, "
+        length = self._duration()
+        duration = "" if length is None else f", duration={length:.4g} s"
+        return (f"RunResult(robot={self.robot!r}, law={self.law!r}{duration}, status={self.status!r}, "
                 f"alpha={num(self.alpha)}, beta={num(self.beta)}{series})")
 
     # ------------------------------------------------------------------ files

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._io import atomic_write
+from .._optional import import_optional
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
@@ -366,10 +367,33 @@ class SweepResult:
         return out
 
     def plot(self) -> Any:
-        """Maps of alpha and beta side by side, argmax of alpha marked (a matplotlib Figure)."""
+        """Maps of alpha and beta side by side, argmax of alpha marked (a matplotlib Figure).
+
+        The figure is built without pyplot, so the backend (e.g. a notebook's inline one) is
+        left alone; it shows as the value of a notebook cell.
+        """
         from ..views.plotting import sweep_maps
 
         return sweep_maps(self)
+
+    def to_dataframe(self) -> Any:
+        """One row per grid point as a pandas DataFrame (extra ``sea_pin[pandas]``).
+
+        Columns: ``i``, ``j`` (grid indices), ``k1``, ``k2`` [Nm/rad] (stiffness of the two
+        swept joints), ``status``, ``reason`` and the per-point numbers of :data:`FLOAT_KEYS`
+        (NaN where undefined); rows in the order of :attr:`points`.
+
+        Raises:
+            MissingDependencyError: pandas is not installed.
+        """
+        pd = import_optional("pandas", "pandas", feature="SweepResult.to_dataframe()")
+        i, j = np.unravel_index(np.arange(len(self.points)), self.shape)
+        columns: dict[str, Any] = {"i": i, "j": j, "k1": self.k1[i], "k2": self.k2[j],
+                                   "status": self.status.ravel().astype(str),
+                                   "reason": self.reasons.ravel().astype(str)}
+        for key in FLOAT_KEYS:
+            columns[key] = self.array(key).ravel()
+        return pd.DataFrame(columns)
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``sweep.npz``, ``points.jsonl``, ``summary.json``, ``alpha.png`` and ``beta.png``."""
@@ -407,7 +431,16 @@ class SweepResult:
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in self.summary()["status_counts"].items() if v)
-        return f"SweepResult({self.shape[0]} x {self.shape[1]} points over joints {list(self.joints)}: {counts})"
+        robot = self.points[0].robot if self.points else "?"
+        duration = self.experiment.get("duration")
+        length = "" if duration is None else f", duration={float(duration):.4g} s"
+        try:
+            b = self.argmax()
+            best = f"; best alpha={b['alpha']:.4g}, beta={b['beta']:.4g} at k=({b['k1']:.4g}, {b['k2']:.4g})"
+        except ConfigurationError:
+            best = ""
+        return (f"SweepResult(robot={robot!r}, {self.shape[0]} x {self.shape[1]} points over joints "
+                f"{list(self.joints)}{length}, status {counts}{best})")
 
 
 def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:

@@ -9,7 +9,8 @@ relative to ``robot.params.deflection_limit``.
 
 A run is recorded into a :class:`meshcat.animation.Animation` and exported as ONE
 standalone HTML page (meshcat's ``static_html``) that plays in any browser with no
-server running. Meshcat's own server (``meshcat.Visualizer()``) binds its web port on all
+server running; the page shows a legend of what is drawn and a bar with play/pause, a
+time slider and the run's time. Meshcat's own server (``meshcat.Visualizer()``) binds its web port on all
 interfaces; :func:`start_server` starts the same server bound to 127.0.0.1 only.
 
 This module is not imported by ``import sea_pin`` (meshcat is a heavy optional view).
@@ -18,6 +19,7 @@ This module is not imported by ``import sea_pin`` (meshcat is a heavy optional v
 from __future__ import annotations
 
 import base64
+import html as html_lib
 import json
 import re
 import subprocess
@@ -83,9 +85,16 @@ ROOT = "sea_pin"
 _VERTICAL_FOV_DEG = 75.0  # meshcat's default perspective camera
 _FILL = 1.15  # margin around the swept bounding box when framing the camera
 
+#: Seconds :func:`stop_server` waits for the server to exit after SIGTERM before killing it.
+STOP_TIMEOUT = 5.0
+
 # A meshcat server whose tornado web app listens on 127.0.0.1 only (meshcat 0.3.2's
-# ``app.listen(port)`` would bind every interface).
+# ``app.listen(port)`` would bind every interface), and that exits with status 0 on SIGTERM
+# (Python's default would end it with -15, which reads like a crash).
 _LOOPBACK_SERVER = """
+import signal
+import sys
+signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(0))
 import tornado.web
 _listen = tornado.web.Application.listen
 def _loopback_listen(self, port, address="", **kwargs):
@@ -145,13 +154,23 @@ def _kill(proc: subprocess.Popen[bytes]) -> None:
 
 
 def stop_server(vis: meshcat.Visualizer) -> None:
-    """Close the visualizer's zmq socket and end the server process it started (if any)."""
+    """Close the visualizer's zmq socket and end the server process it started (if any).
+
+    The server is asked to stop (SIGTERM, after which it exits with status 0) and killed only
+    if it has not exited after :data:`STOP_TIMEOUT` seconds.
+    """
     window = vis.window
     socket = getattr(window, "zmq_socket", None)
     if socket is not None and not socket.closed:
         socket.close(linger=0)
     proc = getattr(window, "server_proc", None)
     if proc is not None:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                pass
         _kill(proc)
         window.server_proc = None
 
@@ -189,6 +208,89 @@ _REPLAY = """
 """
 
 
+# The page's own controls, always visible (meshcat's time slider hides in its closed control
+# panel): a legend of what is drawn, and a bar with play/pause, a time slider and a readout
+# of the run's time t = t0 + speed * (animation time). ``#sea-pin-info`` gets ``data-time``.
+# Both are grey but for the legend's small swatches, so that the robots stay the only large
+# coloured areas of a view (what a screenshot test looks for).
+_OVERLAY_STYLE = """
+<style>
+#sea-pin-legend {position: fixed; top: 8px; left: 8px; z-index: 10; padding: 4px 8px;
+  background: rgba(255, 255, 255, 0.85); border-radius: 4px; font: 12px sans-serif; color: #222;
+  pointer-events: none}
+.sea-pin-swatch {display: inline-block; width: 16px; height: 4px; margin-right: 6px;
+  vertical-align: middle}
+#sea-pin-timebar {position: fixed; left: 0; right: 0; bottom: 0; z-index: 10; display: flex;
+  align-items: center; gap: 8px; padding: 4px 8px; background: rgba(255, 255, 255, 0.85);
+  font: 12px sans-serif; color: #222}
+#sea-pin-time {flex: 1; min-width: 60px; accent-color: #555}
+#sea-pin-readout {font-family: monospace; white-space: pre}
+</style>
+"""
+
+_OVERLAY_BAR = (
+    '<div id="sea-pin-timebar"><button id="sea-pin-play" type="button">pause</button>'
+    '<input id="sea-pin-time" type="range" min="0" max="0" step="any" value="0" '
+    'aria-label="time"><span id="sea-pin-readout"></span></div>'
+)
+
+_OVERLAY = """
+(function () {
+  var cfg = %s;
+  var animator = viewer.animator;
+  document.body.insertAdjacentHTML("beforeend", cfg.html);
+  var slider = document.getElementById("sea-pin-time");
+  var readout = document.getElementById("sea-pin-readout");
+  var button = document.getElementById("sea-pin-play");
+  var info = document.getElementById("sea-pin-info");
+  slider.max = String(animator.duration);
+  slider.step = String(cfg.step);
+  function show() {
+    var t = cfg.t0 + cfg.speed * animator.time;
+    readout.textContent = "t = " + t.toFixed(3) + " s / " + cfg.t_end.toFixed(3) + " s";
+    slider.value = String(animator.time);
+    button.textContent = animator.playing ? "pause" : "play";
+    info.dataset.time = String(t);
+  }
+  slider.addEventListener("input", function () {
+    var time = Number(slider.value);
+    animator.pause();
+    animator.seek(time);
+    animator.display_progress(time);
+    show();
+  });
+  button.addEventListener("click", function () {
+    if (animator.playing) { animator.pause(); } else { animator.play(); }
+    show();
+  });
+  (function tick() { show(); requestAnimationFrame(tick); })();
+})();
+"""
+
+
+def _css(color: Sequence[float]) -> str:
+    r, g, b, a = _rgba(color, "color")
+    return f"rgba({round(255 * r)}, {round(255 * g)}, {round(255 * b)}, {a:g})"
+
+
+def _overlay(legend: Sequence[tuple[str, Sequence[float]]], t0: float, t_end: float, speed: float,
+             fps: float) -> str:
+    """The script that adds the legend and the time bar to a page (see ``_OVERLAY``).
+
+    Args:
+        legend: (label, RGBA) of every entry.
+        t0: First time of the motion [s].
+        t_end: Last time of the motion [s].
+        speed: Playback speed (run time per page time).
+        fps: Frames per second of the animation (one slider step per frame).
+    """
+    rows = "".join(f'<div><span class="sea-pin-swatch" style="background: {_css(color)}"></span>'
+                   f"{html_lib.escape(label)}</div>" for label, color in legend)
+    markup = f'{_OVERLAY_STYLE}<div id="sea-pin-legend">{rows}</div>{_OVERLAY_BAR}'
+    cfg = {"html": markup, "t0": float(t0), "t_end": float(t_end), "speed": float(speed), "step": 1.0 / fps}
+    return _OVERLAY % json.dumps(cfg)
+
+
 def scene_commands(html: str) -> list[dict[str, Any]]:
     """Decode the meshcat commands embedded in a page, in replay order.
 
@@ -221,8 +323,13 @@ def animation_duration(html: str) -> float:
                for key in track["keys"][-1:])
 
 
-def _standalone(html: str) -> str:
-    """Replace meshcat's asynchronous ``fetch`` replay by an ordered synchronous one."""
+def _standalone(html: str, overlay: str = "") -> str:
+    """Replace meshcat's asynchronous ``fetch`` replay by an ordered synchronous one.
+
+    Args:
+        html: meshcat's static page.
+        overlay: Script run after the replay (the legend and time bar of :func:`_overlay`).
+    """
     blobs = [m.group(1) for m in _FETCH.finditer(html)]
     if not blobs:
         raise ConfigurationError(
@@ -234,7 +341,7 @@ def _standalone(html: str) -> str:
     start = _FETCH.search(html)
     assert start is not None
     last = list(_FETCH.finditer(html))[-1]
-    return html[: start.start()] + replay + html[last.end() :]
+    return html[: start.start()] + replay + overlay + html[last.end() :]
 
 
 # ------------------------------------------------------------------------- the viewer
@@ -502,6 +609,24 @@ class SeaViewer:
                 self.viewer[self.links.getViewerNodeName(geom, pin.GeometryType.VISUAL)
                             ].set_property("color", [*rgb, 1.0])
 
+    def legend(self, desired: bool = True) -> list[tuple[str, tuple[float, float, float, float]]]:
+        """The legend of a page: (label, RGBA) of every kind of thing drawn.
+
+        Args:
+            desired: Whether the motion has a desired trajectory (drawn as configured by
+                ``show_desired``).
+        """
+        link = self.link_color if self.link_color is not None else (0.55, 0.55, 0.55, 1.0)
+        entries = [("links q" if self.link_color is not None else "links q (model colours)", link),
+                   ("motor ghost θ (motor positions)", self.ghost_color)]
+        if self.deflection_colors:
+            entries.append(("link red: spring deflection |θ - q| at its limit", (*DEFLECTION_COLOR, 1.0)))
+        if desired and self.show_desired in ("trace", "robot"):
+            entries.append(("desired path of q_d (end effector)", (*self.desired_color[:3], 1.0)))
+        if desired and self.desired is not None:
+            entries.append(("desired robot at q_d", self.desired_color))
+        return entries
+
     # ---------------------------------------------------------------- runs
     @staticmethod
     def _samples(result: RunResult, fps: float,
@@ -548,7 +673,7 @@ class SeaViewer:
         """Record a run as a meshcat animation (one key frame per 1/fps of page time).
 
         Frame k shows the run at t_0 + k speed/fps; the page plays it in (t_end - t_0)/speed
-        seconds, with a time slider under "Animations" in the controls.
+        seconds.
         """
         times, s = self._samples(result, fps, speed)
         self._prepare(result)
@@ -586,8 +711,11 @@ class SeaViewer:
         The page is meshcat's ``static_html`` after ``set_animation``, with its scene replayed
         in order (objects, properties, transforms, then the animation) and a hidden element
         ``#sea-pin-info`` recording what the page did: ``data-animation-duration`` (the
-        duration [s] three.js parsed), ``data-animation-clips`` and ``data-errors`` (commands
-        the viewer rejected, a JSON list).
+        duration [s] three.js parsed), ``data-animation-clips``, ``data-errors`` (commands
+        the viewer rejected, a JSON list) and ``data-time`` (the run time [s] shown).
+        Always visible on the page: a legend (``#sea-pin-legend``, :meth:`legend`) and a bar
+        with play/pause, a time slider (``#sea-pin-time``) and a readout of the run's time
+        (``#sea-pin-readout``, "t = 1.234 s / 2.000 s").
 
         Returns:
             The path written.
@@ -596,7 +724,9 @@ class SeaViewer:
         self.display(result.q[0], result.theta[0],
                      None if result.desired is None else result.desired.q_d[0])
         self.viewer.set_animation(anim, play=True, repetitions=1)
-        page = _standalone(self.viewer.static_html())
+        t = np.asarray(result.t, float)
+        overlay = _overlay(self.legend(result.desired is not None), t[0], t[-1], speed, fps)
+        page = _standalone(self.viewer.static_html(), overlay)
         out = Path(path)
         if out.parent and not out.parent.is_dir():
             raise RobotFileError(
@@ -665,7 +795,8 @@ class SeaViewer:
                            speed: float = 1.0) -> Path:
         """Write one standalone page playing a motion given as arrays (see :meth:`record_motion`).
 
-        The page is built as in :meth:`export_html` (same ``#sea-pin-info`` element).
+        The page is built as in :meth:`export_html` (same ``#sea-pin-info`` element, legend
+        of the links and the motor ghost, and time bar).
 
         Returns:
             The path written.
@@ -677,7 +808,9 @@ class SeaViewer:
         if out.parent and not out.parent.is_dir():
             raise RobotFileError(
                 f"folder '{out.parent}' of the page does not exist; create it first")
-        out.write_text(_standalone(self.viewer.static_html()), encoding="utf-8")
+        t = np.asarray(t, dtype=float)
+        overlay = _overlay(self.legend(desired=False), t[0], t[-1], speed, fps)
+        out.write_text(_standalone(self.viewer.static_html(), overlay), encoding="utf-8")
         return out
 
 

@@ -26,6 +26,9 @@ if TYPE_CHECKING:
 #: Resolution of saved figures [dots per inch]: modest, the PNGs go into reports.
 DPI = 110
 
+#: A limit is marked on a time-series plot when the motion reaches this share of it [-].
+NEAR_LIMIT = 0.25
+
 #: The paper's practical limit of the eigenvalue variation (§5.2).
 PAPER_VARIATION_LIMIT = 0.583
 
@@ -165,6 +168,68 @@ def hardware_panels(result: RunResult, *, title: str | None = None) -> Figure:
     return fig
 
 
+def _limit(result: RunResult, name: str) -> list[float | None]:
+    """The per-joint limit ``name`` of a run (``None`` where a joint has none)."""
+    check = next((c for c in result.limits if c.name == name), None)
+    if check is None:
+        return [None] * result.q.shape[1]
+    return [float(x) if x is not None and np.isfinite(x) else None for x in check.limit]
+
+
+def run_panels(result: RunResult, *, title: str | None = None) -> Figure:
+    """Overview of any run: positions, velocities, spring deflection and motor torque.
+
+    Works for every law (the desired link positions q_d are drawn when the law has them) and
+    marks the spring-deflection and motor-torque limits of SPEC §6 that the motion comes near
+    (reaches :data:`NEAR_LIMIT` of them; dotted lines).
+
+    Args:
+        result: A run that kept its time series.
+        title: Figure title; default names the robot, the law, the status, alpha and beta.
+
+    Returns:
+        Figure with four stacked axes sharing the time axis [s]: link q (solid), motor theta
+        (dashed) and desired q_d (faint) positions [rad]; velocities [rad/s]; spring deflection
+        theta - q [rad]; motor torque tau_m [Nm].
+    """
+    fig, axes = _figure(4, 1, (8.0, 9.0), sharex=True)
+    ax_q, ax_v, ax_d, ax_tau = axes[:, 0]
+    t = result.t
+    desired = result.desired
+    deflection_limit = _limit(result, "spring_deflection")
+    torque_limit = _limit(result, "motor_torque")
+    for i in range(result.q.shape[1]):
+        color = f"C{i}"
+        if desired is not None:
+            ax_q.plot(t, desired.q_d[:, i], color=color, lw=2.5, alpha=0.3, label=f"$q_{{d,{i + 1}}}$")
+        ax_q.plot(t, result.q[:, i], color=color, lw=1.2, label=f"$q_{i + 1}$")
+        ax_q.plot(t, result.theta[:, i], color=color, lw=1.0, ls="--", label=rf"$\theta_{i + 1}$")
+        ax_v.plot(t, result.dq[:, i], color=color, lw=1.2, label=rf"$\dot q_{i + 1}$")
+        ax_v.plot(t, result.dtheta[:, i], color=color, lw=1.0, ls="--", label=rf"$\dot\theta_{i + 1}$")
+        ax_d.plot(t, result.theta[:, i] - result.q[:, i], color=color, lw=1.0,
+                  label=rf"$\theta_{i + 1} - q_{i + 1}$")
+        ax_tau.plot(t, result.tau_m[:, i], color=color, lw=1.0, label=rf"$\tau_{{m,{i + 1}}}$")
+        for ax, limit, x in ((ax_d, deflection_limit[i], result.theta[:, i] - result.q[:, i]),
+                             (ax_tau, torque_limit[i], result.tau_m[:, i])):
+            # a limit far beyond the motion would squash it: mark the limits it comes near
+            if limit is not None and np.max(np.abs(x)) >= NEAR_LIMIT * limit:
+                ax.axhline(limit, color=color, lw=0.8, ls=":")
+                ax.axhline(-limit, color=color, lw=0.8, ls=":")
+    ax_q.set_ylabel("position [rad]")
+    ax_v.set_ylabel("velocity [rad/s]")
+    ax_d.set_ylabel("deflection [rad]")
+    ax_tau.set_ylabel("motor torque [Nm]")
+    ax_tau.set_xlabel("time [s]")
+    _finish_time_axes(axes[:, 0], result)
+
+    def num(x: float | None) -> str:
+        return "n/a" if x is None else f"{x:.3f}"
+
+    fig.suptitle(title or (f"{result.robot}, {result.law} law: {result.status}, "
+                           rf"$\alpha$ = {num(result.alpha)}, $\beta$ = {num(result.beta)}"))
+    return fig
+
+
 def heat_map(
     k1: ArrayLike,
     k2: ArrayLike,
@@ -223,11 +288,14 @@ def sweep_maps(sweep: Any) -> Figure:
 
     Returns:
         Figure with two axes: motion embodiment alpha (Fig. 4) and stiffness embodiment
-        beta (Fig. 5).
+        beta (Fig. 5); no mark when no point reached its evaluation window.
     """
-    best = sweep.argmax()
+    try:
+        best = sweep.argmax()
+    except ConfigurationError:
+        best = None
     fig, axes = _figure(1, 2, (10.0, 4.2))
-    mark = (float(best["k1"]), float(best["k2"]))
+    mark = None if best is None else (float(best["k1"]), float(best["k2"]))
     heat_map(sweep.k1, sweep.k2, sweep.alpha, label=r"motion embodiment $\alpha$", mark=mark,
              ax=axes[0, 0])
     heat_map(sweep.k1, sweep.k2, sweep.beta, label=r"stiffness embodiment $\beta$", mark=mark,
