@@ -190,6 +190,23 @@ def test_top_view_camera_for_planar_robot(robot, result):
     assert half < visible < 1.5 * half  # fills the view with a margin
 
 
+def test_oblique_camera_keeps_the_swept_frames_in_view():
+    from sea_pin.dynamics.robots import load_robot
+
+    ur5 = load_robot("ur5")
+    viewer, window = recording_viewer(ur5)
+    assert not viewer.planar
+    window.commands.clear()
+    viewer.frame_camera(ur5.q_star[None])
+    (*_, last) = (c for c in window.commands if c["path"] == "/Cameras/default/rotated/<object>")
+    camera = np.array(last["value"])
+    pts = viewer._frame_positions(ur5.q_star[None])
+    radius = 0.5 * np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))
+    # the camera looks at the centre of the frames' bounding sphere (moved to the origin) from a
+    # distance at which the whole sphere lies inside the vertical field of view (75 deg)
+    assert np.linalg.norm(camera) * np.sin(np.radians(37.5)) >= radius * (1 - 1e-12)
+
+
 def test_deflection_colours(robot):
     viewer, window = recording_viewer(robot, link_color=LINK_RGBA, deflection_colors=True)
     limit = robot.params.deflection_limit

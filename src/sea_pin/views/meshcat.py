@@ -552,7 +552,7 @@ class SeaViewer:
         else:
             radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
             direction = np.array([1.0, -1.0, 0.7]) / np.linalg.norm([1.0, -1.0, 0.7])
-            offset = radius / tan * direction  # the bounding sphere over-estimates: no margin
+            offset = radius / np.sin(np.radians(_VERTICAL_FOV_DEG / 2)) * direction  # the sphere fits
         # meshcat 0.3.2's orbit controls look at the world origin and cannot be retargeted:
         # move the drawing so that its centre is there instead.
         self.viewer[ROOT].set_transform(_translation(-centre))
