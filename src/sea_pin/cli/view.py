@@ -13,8 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="experiment file (run first) or a result folder (trajectory.npz, "
                              "summary.json)")
     parser.add_argument("--html", metavar="OUT.html",
-                        help="write one standalone page (plays offline) (default: play the run "
-                             "in a live viewer on 127.0.0.1)")
+                        help="write one standalone page that plays offline, with a legend, a time "
+                             "slider and the run's time (default: play the run in a live viewer on "
+                             "127.0.0.1)")
     parser.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
     parser.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
     parser.add_argument("--robot",

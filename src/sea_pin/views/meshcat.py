@@ -63,6 +63,7 @@ __all__ = [
     "DEFLECTION_COLOR",
     "DESIRED_COLOR",
     "GHOST_COLOR",
+    "STOP_TIMEOUT",
     "SeaViewer",
     "animation_duration",
     "export_result_html",
