@@ -498,7 +498,9 @@ class EnergyAccumulator:
             power = en.mechanical_power(Us, sdth)
             # the whole run: net work and damping loss of every interval (the bookkeeping)
             net = np.sum(w * power, axis=(2, 3)).sum(-1)  # (C, B)
-            damp = np.sum(w * en.damping_power(sdq, sdth, self.p["damping"][:, None, None]), axis=(2, 3)).sum(-1)
+            damp = np.sum(w * en.damping_power(sdq, sdth, self.p["damping"][:, None, None]), axis=(2, 3)).sum(
+                -1
+            )
             self.run["net"] = _running_sum(self.run["net"], net)
             self.run["damping"] = _running_sum(self.run["damping"], damp)
             # the window: intervals with both ends inside it
@@ -519,8 +521,9 @@ class EnergyAccumulator:
             if last_ddq is not None:
                 at_end = cs == len(t) - 1
                 ddq[at_end] = last_ddq[bs[at_end]]
-            tau = en.rigid_torque(lambda *a: self.rnea(*a, systems=bs), q[cs, bs], dq[cs, bs], ddq,
-                                  self.p["motor_inertia"][bs])
+            tau = en.rigid_torque(
+                lambda *a: self.rnea(*a, systems=bs), q[cs, bs], dq[cs, bs], ddq, self.p["motor_inertia"][bs]
+            )
             g = self._motor(tau, dq[cs, bs], bs)
             for key in values:
                 values[key][cs, bs] = g[key].sum(-1)

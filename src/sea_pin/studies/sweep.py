@@ -49,9 +49,18 @@ from .experiment import Experiment
 ProgressArg = bool | None | Callable[[float, float], None]
 
 #: Per-point numbers kept as arrays by :class:`SweepResult` (from each point's summary).
-FLOAT_KEYS = ("alpha", "beta", "eigenvalue_variation", "lambda0", "max_link_tracking_error",
-              "max_motor_tracking_error", "motor_energy", "max_amplitude", "sustain_amplitude",
-              "motor_loop_margin")
+FLOAT_KEYS = (
+    "alpha",
+    "beta",
+    "eigenvalue_variation",
+    "lambda0",
+    "max_link_tracking_error",
+    "max_motor_tracking_error",
+    "motor_energy",
+    "max_amplitude",
+    "sustain_amplitude",
+    "motor_loop_margin",
+)
 
 
 # --------------------------------------------------------------------- validation
@@ -62,7 +71,7 @@ def check_sweep_experiment(base: Experiment) -> DampingSchedule:
         ConfigurationError: Passive runs, an explicit lambda0, or a timed excitation.
     """
     if base.passive:
-        raise ConfigurationError("a sweep needs a controlled run; set law = \"paper\"")
+        raise ConfigurationError('a sweep needs a controlled run; set law = "paper"')
     if base.lambda0 is not None:
         raise ConfigurationError(
             f"lambda0={base.lambda0} is fixed in the experiment, but a sweep recomputes lambda0 "
@@ -73,9 +82,14 @@ def check_sweep_experiment(base: Experiment) -> DampingSchedule:
     if excite is None:
         excite = next((p for p in schedule.phases if float(np.max(p.xi)) < 0), None)
     if excite is None or excite.until_amplitude is None:
-        what = "no excite phase" if excite is None else (
-            f"excite phase '{excite.name}' is timed (duration={excite.duration}, "
-            f"periods={excite.periods})")
+        what = (
+            "no excite phase"
+            if excite is None
+            else (
+                f"excite phase '{excite.name}' is timed (duration={excite.duration}, "
+                f"periods={excite.periods})"
+            )
+        )
         raise ConfigurationError(
             f"a sweep must use the amplitude-triggered schedule, but the schedule has {what}; "
             "give the excite phase until_amplitude = A [rad] (CLI: --amplitude A)"
@@ -90,8 +104,10 @@ def parse_grid(text: str, name: str = "k") -> FloatArray:
         ParameterError: Naming the value and the expected form.
     """
     parts = str(text).split(":")
-    hint = (f"--{name}={text!r}: expected START:STOP:COUNT with positive stiffness values "
-            "[Nm/rad] and a positive integer COUNT, e.g. 100:800:36")
+    hint = (
+        f"--{name}={text!r}: expected START:STOP:COUNT with positive stiffness values "
+        "[Nm/rad] and a positive integer COUNT, e.g. 100:800:36"
+    )
     if len(parts) != 3:
         raise ParameterError(hint)
     try:
@@ -111,8 +127,9 @@ def parse_grid(text: str, name: str = "k") -> FloatArray:
 def _grid_axis(values: ArrayLike, name: str) -> FloatArray:
     arr = np.array(values, dtype=float).ravel()
     if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ParameterError(f"{name}={arr.tolist()} must be a non-empty list of positive "
-                             "stiffness values [Nm/rad]")
+        raise ParameterError(
+            f"{name}={arr.tolist()} must be a non-empty list of positive stiffness values [Nm/rad]"
+        )
     return arr
 
 
@@ -126,13 +143,17 @@ def resolve_joints(robot: SeaRobot, joints: Sequence[int | str]) -> tuple[int, .
     for j in joints:
         if isinstance(j, str) and not j.lstrip("-").isdigit():
             if j not in robot.joint_names:
-                raise ParameterError(f"joint {j!r} is not a joint of '{robot.name}'; joints: {robot.joint_names}")
+                raise ParameterError(
+                    f"joint {j!r} is not a joint of '{robot.name}'; joints: {robot.joint_names}"
+                )
             out.append(robot.joint_names.index(j))
         else:
             i = int(j)
             if not 0 <= i < robot.n:
-                raise ParameterError(f"joint index {i} is out of range 0..{robot.n - 1} for '{robot.name}' "
-                                     f"(joints: {robot.joint_names})")
+                raise ParameterError(
+                    f"joint index {i} is out of range 0..{robot.n - 1} for '{robot.name}' "
+                    f"(joints: {robot.joint_names})"
+                )
             out.append(i)
     if len(out) != 2 or out[0] == out[1]:
         raise ParameterError(f"a k1 x k2 sweep needs two distinct joints, got {list(joints)}")
@@ -161,15 +182,24 @@ def grid_substeps(base: Experiment, stiffness_list: ArrayLike) -> int:
         except SeaPinError:
             continue
     if not best <= 1e9:
-        raise ConfigurationError(f"the stiffest grid point needs {best:.3g} RK4 substeps per sample; "
-                                 "lower the stiffness range or give substeps explicitly")
+        raise ConfigurationError(
+            f"the stiffest grid point needs {best:.3g} RK4 substeps per sample; "
+            "lower the stiffness range or give substeps explicitly"
+        )
     return int(best)
 
 
 # ------------------------------------------------------------------ running points
-def run_points(base: Experiment, stiffness_list: ArrayLike, *, keep_trajectories: bool = False,
-               num_threads: int | None = None, checkpoint: Path | None = None, checkpoint_every: float = 30.0,
-               progress: Callable[[float], None] | None = None) -> list[RunResult]:
+def run_points(
+    base: Experiment,
+    stiffness_list: ArrayLike,
+    *,
+    keep_trajectories: bool = False,
+    num_threads: int | None = None,
+    checkpoint: Path | None = None,
+    checkpoint_every: float = 30.0,
+    progress: Callable[[float], None] | None = None,
+) -> list[RunResult]:
     """Run ``base`` at every stiffness vector of ``stiffness_list`` (m, n), batched on the engine.
 
     Points are grouped by the filter's substeps (h K/D <= 0.5), which a batch shares; each
@@ -207,15 +237,27 @@ def run_points(base: Experiment, stiffness_list: ArrayLike, *, keep_trajectories
         groups.setdefault(filter_substeps(rb.params.stiffness, rb.params.damping, dt), []).append((b, rb))
     for m, members in sorted(groups.items()):
         robots = [rb for _, rb in members]
-        check_work(f"the motor filter of {len(robots)} point(s) x {samples(base.duration, dt)} samples x {m} "
-                   "substeps (h K/D <= 0.5)", float(len(robots)) * samples(base.duration, dt) * m,
-                   "shorten the run or coarsen the grid")
-        systems = make_systems(robots, base.duration, substeps=base.substeps, mode=base.mode,
-                               lambda0=base.lambda0, keep=keep_trajectories, threads=num_threads)
+        check_work(
+            f"the motor filter of {len(robots)} point(s) x {samples(base.duration, dt)} samples x {m} "
+            "substeps (h K/D <= 0.5)",
+            float(len(robots)) * samples(base.duration, dt) * m,
+            "shorten the run or coarsen the grid",
+        )
+        systems = make_systems(
+            robots,
+            base.duration,
+            substeps=base.substeps,
+            mode=base.mode,
+            lambda0=base.lambda0,
+            keep=keep_trajectories,
+            threads=num_threads,
+        )
         ckpt = None
         if checkpoint is not None:
             key = hashlib.sha256(json.dumps([base.to_dict(), ks[[b for b, _ in members]].tolist()]).encode())
-            ckpt = Checkpoint(checkpoint.with_name(f"{checkpoint.name}_m{m}.pkl"), checkpoint_every, key.hexdigest())
+            ckpt = Checkpoint(
+                checkpoint.with_name(f"{checkpoint.name}_m{m}.pkl"), checkpoint_every, key.hexdigest()
+            )
         out = Engine(systems, base.make_law(), threads=num_threads).run(checkpoint=ckpt, progress=progress)
         for (b, _), res in zip(members, out, strict=True):
             results[b] = res
@@ -226,10 +268,22 @@ def run_points(base: Experiment, stiffness_list: ArrayLike, *, keep_trajectories
 
 def failed_result(robot: SeaRobot, stiffness: FloatArray, exc: SeaPinError) -> RunResult:
     """The record of a point that could not even be set up."""
-    return RunResult(status="failed", reason=f"{type(exc).__name__}: {exc}", robot=robot.name, law="paper",
-                     stiffness=np.asarray(stiffness, float), lambda0=float("nan"),
-                     motor_loop_margin=np.array([]), metrics=None, limits=(), phases=(), max_amplitude=None,
-                     sustain_amplitude=None, final_state=np.array([]), error=exc)
+    return RunResult(
+        status="failed",
+        reason=f"{type(exc).__name__}: {exc}",
+        robot=robot.name,
+        law="paper",
+        stiffness=np.asarray(stiffness, float),
+        lambda0=float("nan"),
+        motor_loop_margin=np.array([]),
+        metrics=None,
+        limits=(),
+        phases=(),
+        max_amplitude=None,
+        sustain_amplitude=None,
+        final_state=np.array([]),
+        error=exc,
+    )
 
 
 # ------------------------------------------------------------------------ result
@@ -259,8 +313,9 @@ class SweepResult:
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "points", tuple(self.points))
         if len(self.points) != self.k1.size * self.k2.size:
-            raise ParameterError(f"SweepResult has {len(self.points)} points, expected "
-                                 f"{self.k1.size} x {self.k2.size}")
+            raise ParameterError(
+                f"SweepResult has {len(self.points)} points, expected {self.k1.size} x {self.k2.size}"
+            )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -321,8 +376,14 @@ class SweepResult:
             raise ConfigurationError("no grid point reached its evaluation window; see SweepResult.reasons")
         a = np.where(self.valid, self.alpha, -np.inf)
         i, j = np.unravel_index(int(np.argmax(a)), a.shape)
-        return {"k1": float(self.k1[i]), "k2": float(self.k2[j]), "alpha": float(self.alpha[i, j]),
-                "beta": float(self.beta[i, j]), "i": int(i), "j": int(j)}
+        return {
+            "k1": float(self.k1[i]),
+            "k2": float(self.k2[j]),
+            "alpha": float(self.alpha[i, j]),
+            "beta": float(self.beta[i, j]),
+            "i": int(i),
+            "j": int(j),
+        }
 
     def spearman(self) -> float:
         """Spearman rank correlation of alpha with beta over the valid points (NaN if < 3)."""
@@ -342,14 +403,20 @@ class SweepResult:
             best: dict[str, Any] | None = self.argmax()
         except ConfigurationError:
             best = None
-        return json_safe({
-            "grid": {"k1": self.k1.tolist(), "k2": self.k2.tolist(), "joints": list(self.joints),
-                     "shape": list(self.shape)},
-            "argmax": best,
-            "spearman_alpha_beta": self.spearman(),
-            "status_counts": counts,
-            "experiment": self.experiment,
-        })
+        return json_safe(
+            {
+                "grid": {
+                    "k1": self.k1.tolist(),
+                    "k2": self.k2.tolist(),
+                    "joints": list(self.joints),
+                    "shape": list(self.shape),
+                },
+                "argmax": best,
+                "spearman_alpha_beta": self.spearman(),
+                "status_counts": counts,
+                "experiment": self.experiment,
+            }
+        )
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The arrays of ``sweep.npz``."""
@@ -388,9 +455,14 @@ class SweepResult:
         """
         pd = import_optional("pandas", "pandas", feature="SweepResult.to_dataframe()")
         i, j = np.unravel_index(np.arange(len(self.points)), self.shape)
-        columns: dict[str, Any] = {"i": i, "j": j, "k1": self.k1[i], "k2": self.k2[j],
-                                   "status": self.status.ravel().astype(str),
-                                   "reason": self.reasons.ravel().astype(str)}
+        columns: dict[str, Any] = {
+            "i": i,
+            "j": j,
+            "k1": self.k1[i],
+            "k2": self.k2[j],
+            "status": self.status.ravel().astype(str),
+            "reason": self.reasons.ravel().astype(str),
+        }
         for key in FLOAT_KEYS:
             columns[key] = self.array(key).ravel()
         return pd.DataFrame(columns)
@@ -402,8 +474,10 @@ class SweepResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         save_npz(out / "sweep.npz", self.arrays())
-        lines = "".join(json.dumps(json_safe({**p.summary, "final_state": p.final_state}), allow_nan=False) + "\n"
-                        for p in self.points)
+        lines = "".join(
+            json.dumps(json_safe({**p.summary, "final_state": p.final_state}), allow_nan=False) + "\n"
+            for p in self.points
+        )
         atomic_write(out / "points.jsonl", lambda f: f.write(lines.encode()))
         text = json.dumps(self.summary(), indent=2, allow_nan=False)
         atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
@@ -412,9 +486,13 @@ class SweepResult:
             mark: tuple[float, float] | None = (best["k1"], best["k2"])
         except ConfigurationError:
             mark = None
-        for key, label in (("alpha", "motion embodiment alpha (eq. 24)"),
-                           ("beta", "stiffness embodiment beta (eq. 23)")):
-            fig = heat_map(self.k1, self.k2, np.where(self.valid, self.array(key), np.nan), label=label, mark=mark)
+        for key, label in (
+            ("alpha", "motion embodiment alpha (eq. 24)"),
+            ("beta", "stiffness embodiment beta (eq. 23)"),
+        ):
+            fig = heat_map(
+                self.k1, self.k2, np.where(self.valid, self.array(key), np.nan), label=label, mark=mark
+            )
             save_figure(fig, out / f"{key}.png")
         return out
 
@@ -425,9 +503,17 @@ class SweepResult:
         with np.load(out / "sweep.npz") as z:
             k1, k2, joints = z["k1"], z["k2"], tuple(int(x) for x in z["joints"])
         summary = json.loads((out / "summary.json").read_text())
-        points = [RunResult.from_summary(json.loads(line)) for line in (out / "points.jsonl").read_text().splitlines()]
-        return cls(k1=k1, k2=k2, points=tuple(points), joints=joints,  # type: ignore[arg-type]
-                   experiment=summary.get("experiment", {}))
+        points = [
+            RunResult.from_summary(json.loads(line))
+            for line in (out / "points.jsonl").read_text().splitlines()
+        ]
+        return cls(
+            k1=k1,
+            k2=k2,
+            points=tuple(points),
+            joints=joints,  # type: ignore[arg-type]
+            experiment=summary.get("experiment", {}),
+        )
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in self.summary()["status_counts"].items() if v)
@@ -439,8 +525,10 @@ class SweepResult:
             best = f"; best alpha={b['alpha']:.4g}, beta={b['beta']:.4g} at k=({b['k1']:.4g}, {b['k2']:.4g})"
         except ConfigurationError:
             best = ""
-        return (f"SweepResult(robot={robot!r}, {self.shape[0]} x {self.shape[1]} points over joints "
-                f"{list(self.joints)}{length}, status {counts}{best})")
+        return (
+            f"SweepResult(robot={robot!r}, {self.shape[0]} x {self.shape[1]} points over joints "
+            f"{list(self.joints)}{length}, status {counts}{best})"
+        )
 
 
 def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -467,7 +555,9 @@ def _point_path(points: Path, i: int, j: int) -> Path:
     return points / f"point_{i:04d}_{j:04d}.json"
 
 
-def _prepare_out_dir(out_dir: Path, manifest: dict[str, Any], resume: bool) -> dict[tuple[int, int], RunResult]:
+def _prepare_out_dir(
+    out_dir: Path, manifest: dict[str, Any], resume: bool
+) -> dict[tuple[int, int], RunResult]:
     points = out_dir / "points"
     mpath = out_dir / "sweep.json"
     done: dict[tuple[int, int], RunResult] = {}
@@ -500,14 +590,23 @@ class _Progress:
     def __init__(self, progress: ProgressArg, total: float, initial: float) -> None:
         self.total, self.done = total, initial
         self.callback = progress if callable(progress) else None
-        enabled = progress if isinstance(progress, bool) else (
-            progress is None and sys.stderr.isatty() and not os.environ.get("CI"))
+        enabled = (
+            progress
+            if isinstance(progress, bool)
+            else (progress is None and sys.stderr.isatty() and not os.environ.get("CI"))
+        )
         self.bar = None
         if enabled and self.callback is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, unit="s", unit_scale=True, desc="sweep (simulated time)",
-                            file=sys.stderr)
+            self.bar = tqdm(
+                total=total,
+                initial=initial,
+                unit="s",
+                unit_scale=True,
+                desc="sweep (simulated time)",
+                file=sys.stderr,
+            )
 
     def __call__(self, amount: float) -> None:
         self.done += amount
@@ -521,12 +620,26 @@ class _Progress:
             self.bar.close()
 
 
-def _run_shard(base: Experiment, ks: FloatArray, keep: bool, num_threads: int | None,
-               checkpoint: Path | None, checkpoint_every: float, report: Any) -> list[RunResult]:
+def _run_shard(
+    base: Experiment,
+    ks: FloatArray,
+    keep: bool,
+    num_threads: int | None,
+    checkpoint: Path | None,
+    checkpoint_every: float,
+    report: Any,
+) -> list[RunResult]:
     """Executor task: one shard of points (module-level so that it pickles)."""
     progress = None if report is None else report.put
-    return run_points(base, ks, keep_trajectories=keep, num_threads=num_threads, checkpoint=checkpoint,
-                      checkpoint_every=checkpoint_every, progress=progress)
+    return run_points(
+        base,
+        ks,
+        keep_trajectories=keep,
+        num_threads=num_threads,
+        checkpoint=checkpoint,
+        checkpoint_every=checkpoint_every,
+        progress=progress,
+    )
 
 
 def run_sweep(
@@ -582,14 +695,20 @@ def run_sweep(
     js = resolve_joints(robot, joints)
     npts = k1a.size * k2a.size
     steps = samples(base.duration, robot.params.dt)
-    check_work(f"a {k1a.size} x {k2a.size} sweep of {base.duration:g} s runs ({npts} points x {steps} samples)",
-               float(npts) * steps, "coarsen the grid or shorten the runs")
+    check_work(
+        f"a {k1a.size} x {k2a.size} sweep of {base.duration:g} s runs ({npts} points x {steps} samples)",
+        float(npts) * steps,
+        "coarsen the grid or shorten the runs",
+    )
     grid = [(i, j) for i in range(k1a.size) for j in range(k2a.size)]
     all_k = stiffness_vectors(robot, js, np.array([[k1a[i], k2a[j]] for i, j in grid]))
     substeps = grid_substeps(base, all_k) if base.substeps is None else int(base.substeps)
     base = base.replace(substeps=substeps)
-    check_work(f"a {k1a.size} x {k2a.size} sweep at {substeps} plant substeps", float(npts) * steps * substeps,
-               "coarsen the grid, shorten the runs or lower the stiffness")
+    check_work(
+        f"a {k1a.size} x {k2a.size} sweep at {substeps} plant substeps",
+        float(npts) * steps * substeps,
+        "coarsen the grid, shorten the runs or lower the stiffness",
+    )
     points_dir = ckpt_dir = None
     done: dict[tuple[int, int], RunResult] = {}
     if out_dir is not None:
@@ -608,22 +727,44 @@ def run_sweep(
         for p, rec in zip(sh, recs, strict=True):
             if points_dir is not None:
                 i, j = grid[p]
-                text = json.dumps(json_safe({"i": i, "j": j, **rec.summary, "final_state": rec.final_state}),
-                                  allow_nan=False)
+                text = json.dumps(
+                    json_safe({"i": i, "j": j, **rec.summary, "final_state": rec.final_state}),
+                    allow_nan=False,
+                )
                 atomic_write_text(_point_path(points_dir, i, j), text)
             results[p] = rec if keep_trajectories else rec.without_trajectory()
 
     try:
         if executor is None:
             for sh in todo:
-                finish(sh, run_points(base, all_k[sh], keep_trajectories=keep_trajectories,
-                                      num_threads=num_threads, checkpoint=checkpoint(sh),
-                                      checkpoint_every=checkpoint_every, progress=bar))
+                finish(
+                    sh,
+                    run_points(
+                        base,
+                        all_k[sh],
+                        keep_trajectories=keep_trajectories,
+                        num_threads=num_threads,
+                        checkpoint=checkpoint(sh),
+                        checkpoint_every=checkpoint_every,
+                        progress=bar,
+                    ),
+                )
         else:
             manager = multiprocessing.Manager() if isinstance(executor, cf.ProcessPoolExecutor) else None
             report = manager.Queue() if manager is not None else None
-            futures = {executor.submit(_run_shard, base, all_k[sh], keep_trajectories, num_threads,
-                                       checkpoint(sh), checkpoint_every, report): n for n, sh in enumerate(todo)}
+            futures = {
+                executor.submit(
+                    _run_shard,
+                    base,
+                    all_k[sh],
+                    keep_trajectories,
+                    num_threads,
+                    checkpoint(sh),
+                    checkpoint_every,
+                    report,
+                ): n
+                for n, sh in enumerate(todo)
+            }
             pending = set(futures)
             try:
                 while pending:
@@ -643,8 +784,13 @@ def run_sweep(
                     manager.shutdown()
     finally:
         bar.close()
-    return SweepResult(k1=k1a, k2=k2a, points=tuple(results[p] for p in range(npts)), joints=js,  # type: ignore[arg-type]
-                       experiment=base.to_dict())
+    return SweepResult(
+        k1=k1a,
+        k2=k2a,
+        points=tuple(results[p] for p in range(npts)),
+        joints=js,  # type: ignore[arg-type]
+        experiment=base.to_dict(),
+    )
 
 
 def _drain(report: Any, bar: _Progress) -> None:
