@@ -61,9 +61,8 @@ nitpick_ignore_regex = [
     ("py:.*", rf"{_STDLIB}\..*"),
     # the same types under the short names of annotations imported for type checking only
     ("py:class", r"(ArrayLike|NDArray|Figure|Axes|Path|Sequence|Mapping|Callable|Iterable|Iterator)"),
-    # stale docstring of src/sea_pin/studies/design.py: the sub-command's add_arguments and
-    # run moved to sea_pin.cli.design; remove these two once that docstring is fixed
-    ("py:func", r"(add_arguments|run)"),
+    # sea_pin's own aliases of numpy array types in annotations (numpy.ndarray of float/complex)
+    ("py:class", r"(FloatArray|ComplexArray)"),
     # docstrings may name private helpers for the reader of the source; they have no page
     ("py:.*", r"(.*\.)?_[A-Za-z]\w*"),
 ]

@@ -16,7 +16,7 @@ Subpackages, in the order of the data flow:
   backend, metrics (eq. 23-24), results and checkpoints;
 * :mod:`sea_pin.studies` — experiments, stiffness sweeps, design, the paper reproduction;
 * :mod:`sea_pin.views` — meshcat views and matplotlib figures (not loaded by ``import sea_pin``);
-* :mod:`sea_pin.cli` — the ``sea-pin`` command.
+* ``sea_pin.cli`` — the ``sea-pin`` command.
 """
 
 from .dynamics.model import SeaRobot

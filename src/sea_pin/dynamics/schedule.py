@@ -326,7 +326,7 @@ class ScheduleState:
         return len(self.schedule.phases) - 1
 
     def xi(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Damping ratio, its rate and curvature at times t (any shape S), each (*S, B, n).
+        """Damping ratio, its rate and curvature at times t of any shape S, each S + (B, n).
 
         Valid for times at or after each system's last switch (the current phase).
         """

@@ -64,7 +64,7 @@ class Trapezoid:
         self._in = np.zeros(shape, dtype=bool)
 
     def add(self, t: FloatArray, values: FloatArray, inside: np.ndarray | None = None) -> None:
-        """Add consecutive samples t (C,) with values (C, *shape) and mask (C, *shape)."""
+        """Add consecutive samples t (C,) with values (C,) + shape and mask (C,) + shape."""
         inside = np.ones(values.shape, dtype=bool) if inside is None else inside
         vals = np.where(inside, values, 0.0)
         if self._t is not None:

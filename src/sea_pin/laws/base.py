@@ -42,29 +42,23 @@ class PlantState(NamedTuple):
 
 
 class Command(NamedTuple):
-    """A law's output for one sample.
+    """A law's output for one sample."""
 
-    Attributes:
-        held: Torque held over the sample period [Nm], (B, n).
-        stages: Feed-forward added at the plant's RK4 stage times t_k + j dt / (2 m),
-            j = 0 .. 2m (m = substeps), shape (B, 2m + 1, n); ``None`` = nothing added.
-    """
-
+    #: Torque held over the sample period [Nm], (B, n).
     held: FloatArray
+    #: Feed-forward added at the plant's RK4 stage times t_k + j dt / (2 m), j = 0 .. 2m
+    #: (m = substeps), shape (B, 2m + 1, n); ``None`` = nothing added.
     stages: FloatArray | None = None
 
 
 class Reference(NamedTuple):
-    """What the measured motion is compared with, at the samples of a chunk; (C, B, n) each.
+    """What the measured motion is compared with, at the samples of a chunk; (C, B, n) each."""
 
-    Attributes:
-        q: Desired link positions q_d [rad] (tracking error, and K_d = lambda0 M(q_d) of beta).
-        theta: Desired motor positions theta_d [rad] (tracking error), or ``None``.
-        amplitude: Desired oscillation amplitude [rad], (C, B), or ``None``.
-    """
-
+    #: Desired link positions q_d [rad] (tracking error, and K_d = lambda0 M(q_d) of beta).
     q: FloatArray
+    #: Desired motor positions theta_d [rad] (tracking error), or ``None``.
     theta: FloatArray | None = None
+    #: Desired oscillation amplitude [rad], (C, B), or ``None``.
     amplitude: FloatArray | None = None
 
 

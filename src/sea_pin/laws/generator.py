@@ -212,31 +212,33 @@ def generator_divergence(t: float, q_d: FloatArray) -> GeneratorDivergenceError:
 
 # ----------------------------------------------------------------------------- the generator
 class LinkChunk(NamedTuple):
-    """Desired link motion over a chunk of G samples of a batch (G, B, n) unless noted.
+    """Desired link motion over a chunk of G samples of a batch, (G, B, n) unless noted."""
 
-    Attributes:
-        q, dq, ddq, dddq: q_d and its first three derivatives at the samples.
-        ddddq: Fourth derivative (only where the filter needs d^2 tau_d/dt^2), or ``None``.
-        stage_q, stage_dq, stage_ddq: The desired motion at the generator's RK4 stages of the
-            steps *into* each sample, (G, m, 4, B, n).
-        xi, dxi: Damping ratio and rate at the samples (G, B, n).
-        amplitude: Envelope amplitude max_i a_i at the samples [rad], (G, B).
-        trigger: What the amplitude trigger compared (NaN where nothing), (G, B).
-        phase: Phase index at the samples, (G, B).
-    """
-
+    #: q_d at the samples [rad].
     q: FloatArray
+    #: Its first derivative [rad/s].
     dq: FloatArray
+    #: Second derivative [rad/s^2].
     ddq: FloatArray
+    #: Third derivative [rad/s^3].
     dddq: FloatArray
+    #: Fourth derivative [rad/s^4] (only where the filter needs d^2 tau_d/dt^2), or ``None``.
     ddddq: FloatArray | None
+    #: The desired motion at the RK4 stages of the steps *into* each sample, (G, m, 4, B, n).
     stage_q: FloatArray
+    #: Its velocity at those stages.
     stage_dq: FloatArray
+    #: Its acceleration at those stages.
     stage_ddq: FloatArray
+    #: Damping ratio at the samples.
     xi: FloatArray
+    #: Its rate [1/s].
     dxi: FloatArray
+    #: Envelope amplitude max_i a_i at the samples [rad], (G, B).
     amplitude: FloatArray
+    #: What the amplitude trigger compared (NaN where nothing), (G, B).
     trigger: FloatArray
+    #: Phase index at the samples, (G, B).
     phase: np.ndarray
 
 
