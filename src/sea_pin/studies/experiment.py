@@ -51,6 +51,7 @@ from ..laws.generator import Seed
 from ..laws.paper import PaperLaw
 from ..laws.passive import Passive
 from ..laws.pd import FEEDFORWARD_MODES
+from .plant_error import PlantError
 
 #: SEA parameters an experiment may override.
 OVERRIDABLE = (
@@ -104,7 +105,7 @@ def available_laws() -> tuple[str, ...]:
 
 #: Keys of an experiment file.
 EXPERIMENT_KEYS = ("robot", "law", "sea", "schedule", "seed", "duration", "substeps", "mode", "lambda0",
-                   "passive", "initial_q", "initial_theta", "feedforward", "law_options")
+                   "passive", "initial_q", "initial_theta", "feedforward", "law_options", "plant_error")
 
 
 def unknown_keys(given: Any, known: Any, where: str) -> ConfigurationError | None:
@@ -141,6 +142,8 @@ class Experiment:
         initial_theta: Passive runs: initial motor positions (default 0, or theta* with gravity).
         feedforward: How the controller applies its feed-forward: "continuous", "average" or
             "sample" (see :func:`~sea_pin.laws.pd.stage_feedforward`).
+        plant_error: Relative errors of the plant against the robot the law uses (the file's
+            ``[plant_error]`` table, :mod:`sea_pin.studies.plant_error`); ``None`` = none.
     """
 
     robot: str | SeaRobot = "paper-sim"
@@ -157,6 +160,7 @@ class Experiment:
     feedforward: str = "continuous"
     law: str = "paper"
     law_options: dict[str, Any] = field(default_factory=dict)
+    plant_error: PlantError | None = None
 
     def __post_init__(self) -> None:
         err = unknown_keys(self.sea, OVERRIDABLE, "[sea] overrides")
@@ -187,6 +191,9 @@ class Experiment:
             isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1
         ):
             raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
+        if self.plant_error is not None and not isinstance(self.plant_error, PlantError):
+            raise ConfigurationError(f"plant_error={self.plant_error!r}: expected a PlantError (or, in a "
+                                     "file, a [plant_error] table)")
         if (self.initial_q is not None or self.initial_theta is not None) and not self.passive:
             raise ConfigurationError("initial_q / initial_theta only apply to passive runs; set law = \"passive\"")
 
@@ -226,6 +233,8 @@ class Experiment:
         for key in ("initial_q", "initial_theta"):
             if data.get(key) is not None:
                 data[key] = tuple(float(x) for x in data[key])
+        if "plant_error" in data:
+            data["plant_error"] = PlantError.from_mapping(data["plant_error"])
         return cls(**data)
 
     def robot_reference(self) -> str:
@@ -263,6 +272,8 @@ class Experiment:
                 out[key] = list(getattr(self, key))
         if self.law_options:
             out["law_options"] = dict(self.law_options)
+        if self.plant_error is not None:
+            out["plant_error"] = self.plant_error.to_dict()
         return out
 
     def to_toml(self, path: str | Path) -> None:
@@ -316,6 +327,21 @@ class Experiment:
         amp = DEFAULT_AMPLITUDE.get(self.robot_name, 0.2)
         return DampingSchedule.excite_sustain_stop(amplitude=amp)
 
+    def plant_robot(self, robot: SeaRobot) -> SeaRobot:
+        """The plant a single run of this experiment drives: ``robot`` perturbed by ``plant_error``.
+
+        Raises:
+            ConfigurationError: A plant error with several draws (run those with
+                :func:`sea_pin.studies.compare.compare_laws`, one batch over the draws).
+        """
+        if self.plant_error is None:
+            return robot
+        if self.plant_error.draws > 1:
+            raise ConfigurationError(
+                f"plant_error has {self.plant_error.draws} draws but a single run drives one plant; use "
+                "sea-pin compare --draws N (sea_pin.studies.compare.compare_laws) or draws = 1")
+        return self.plant_error.robots(robot)[0]
+
     def make_law(self) -> Controller:
         """The law this experiment runs (other laws: their module's ``from_experiment``)."""
         if self.passive:
@@ -364,11 +390,12 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     if robot is not None:
         experiment = experiment.replace(robot=robot)
     robot = experiment.load_robot()
+    plant = experiment.plant_robot(robot)
     substeps = experiment.substeps
     if substeps is None:
-        needed = auto_substeps(robot)
+        needed = auto_substeps(plant)
         substeps = int(needed) if needed <= 1e9 else None
-    systems = make_systems(robot, experiment.duration, substeps=substeps, mode=experiment.mode,
+    systems = make_systems(plant, experiment.duration, models=robot, substeps=substeps, mode=experiment.mode,
                            lambda0=experiment.lambda0, keep=True)
     experiment = experiment.replace(substeps=systems.substeps)
     law = experiment.make_law()
