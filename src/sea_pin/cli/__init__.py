@@ -30,6 +30,7 @@ COMMANDS = {
     "design": ("design", "stiffness design for n joints: K*, nearest diagonal, optimiser"),
     "init-params": ("init_params", "write a complete, commented parameter file for any robot"),
     "nnm": ("nnm", "nonlinear normal modes with the motors held: backbone, orbits, plots, view"),
+    "compare": ("compare", "excitation laws side by side: amplitude, alpha, beta, energy, model error"),
 }
 
 

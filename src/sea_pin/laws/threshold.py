@@ -46,7 +46,9 @@ lengthens only the next ones: the loop has a delay of about one half cycle. The 
 only K (nominal) and the mode direction at q*, never M(q) or c(q, dq).
 
 Phases: "excite" until the measured amplitude is within ``settle_tolerance`` of the target
-at ``settle_turns`` consecutive turning points; "sustain" (the outer loop keeps running)
+at ``settle_turns`` consecutive turning points, or at the latest ``settle_periods`` measured
+periods after it first came within :data:`REACH_TOLERANCE` of it (a plant unlike the model
+may keep a beat of another mode that no amplitude loop removes); "sustain" (the outer loop keeps running)
 for ``sustain_periods`` measured periods, the evaluation window being those whole periods;
 "stop": the set-point returns to :math:`\theta^*` over :math:`T_s` and stays (the oscillation
 decays through the damping).
@@ -62,6 +64,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_vector, did_you_mean
 from ..dynamics.schedule import smoothstep5
+from ..dynamics.shaping import Shaping
 from ..errors import ConfigurationError, ParameterError
 from .base import Controller, PlantState, Systems
 from .pd import pd_feedback
@@ -78,17 +81,29 @@ GAINS = (0.2, 0.05)
 SETTLE_TOLERANCE = 1e-4
 #: Default consecutive turning points within the tolerance that end the excitation.
 SETTLE_TURNS = 4
+#: The amplitude has reached the target when it is within this of it (relative).
+REACH_TOLERANCE = 0.01
+#: Default longest excitation after the target was reached, in measured periods.
+SETTLE_PERIODS = 30.0
 #: Turning points closer than this fraction of the linear period to the last one are ignored
 #: (a wiggle of a faster mode in the modal velocity is no turning point of the oscillation).
 MIN_HALF_PERIOD = 0.25
 #: Phases of the law, in order.
 PHASES = ("excite", "sustain", "stop")
 #: Keys of an experiment's ``[law_options]`` table the law reads.
-OPTIONS = ("amplitude", "threshold", "switch_time", "gains", "settle_tolerance", "settle_turns", "direction",
-           "max_switch_amplitude")
+OPTIONS = ("amplitude", "threshold", "switch_time", "gains", "settle_tolerance", "settle_turns",
+           "settle_periods", "direction", "max_switch_amplitude")
 
 
 # --------------------------------------------------------------------------- pure functions
+def mode_direction(shaping: Shaping) -> FloatArray:
+    """The direction w of the intrinsic mode whose eigenvalue is lambda0: unit length, largest entry > 0."""
+    mode = int(np.argmin(np.abs(shaping.eigenvalues - shaping.lambda0)))
+    w = np.array(shaping.mode_shapes[:, mode])
+    w *= np.sign(w[np.argmax(np.abs(w))])
+    return w / np.linalg.norm(w)
+
+
 def modal_velocity(dq: FloatArray, w: FloatArray) -> FloatArray:
     r"""Link velocity along the mode direction, :math:`\hat w^\top \dot q` [rad/s]; (..., n) -> (...)."""
     return np.sum(dq * w, axis=-1)
@@ -241,6 +256,7 @@ class ThresholdLaw(Controller):
         gains: PI gains (k_p, k_i) of the outer loop [-].
         settle_tolerance: Relative amplitude error that counts as settled.
         settle_turns: Consecutive settled turning points that end the excitation.
+        settle_periods: Longest excitation after the target was first reached [measured periods].
         direction: Mode direction w (normalised to unit length); default the intrinsic mode
             that sets lambda0 (its shape scaled to unit length, largest entry positive).
         max_switch_amplitude: Upper bound a_max of a [rad]; default s*.
@@ -252,7 +268,8 @@ class ThresholdLaw(Controller):
     def __init__(self, amplitude: float, *, sustain_periods: float | None = 4.0, stop: bool = True,
                  threshold: float | None = None, switch_time: float | None = None,
                  gains: Sequence[float] = GAINS, settle_tolerance: float = SETTLE_TOLERANCE,
-                 settle_turns: int = SETTLE_TURNS, direction: ArrayLike | None = None,
+                 settle_turns: int = SETTLE_TURNS, settle_periods: float = SETTLE_PERIODS,
+                 direction: ArrayLike | None = None,
                  max_switch_amplitude: float | None = None, max_excite: float | None = None) -> None:
         self.amplitude = _positive(amplitude, "amplitude", "rad")
         self.sustain_periods = (None if sustain_periods is None
@@ -269,6 +286,7 @@ class ThresholdLaw(Controller):
         if isinstance(settle_turns, bool) or int(settle_turns) != settle_turns or settle_turns < 1:
             raise ConfigurationError(f"settle_turns={settle_turns!r} must be a positive integer")
         self.settle_turns = int(settle_turns)
+        self.settle_periods = _positive(settle_periods, "settle_periods", "periods")
         self.direction = None if direction is None else np.asarray(direction, float)
         self.max_switch_amplitude = (None if max_switch_amplitude is None
                                      else _positive(max_switch_amplitude, "max_switch_amplitude", "rad"))
@@ -278,12 +296,9 @@ class ThresholdLaw(Controller):
     def _direction(self, systems: Systems, b: int) -> FloatArray:
         shaping = systems.shapings[b]
         assert shaping is not None
-        if self.direction is not None:
-            w = np.array(as_vector(self.direction, systems.n, "threshold direction"))
-        else:
-            mode = int(np.argmin(np.abs(shaping.eigenvalues - shaping.lambda0)))
-            w = np.array(shaping.mode_shapes[:, mode])
-            w *= np.sign(w[np.argmax(np.abs(w))])
+        if self.direction is None:
+            return mode_direction(shaping)
+        w = np.array(as_vector(self.direction, systems.n, "threshold direction"))
         norm = float(np.linalg.norm(w))
         if norm == 0:
             raise ParameterError("threshold direction is the zero vector; give a non-zero direction")
@@ -327,6 +342,7 @@ class ThresholdLaw(Controller):
         self.t_turn = np.full(nb, -np.inf)
         self.turns: list[list[tuple[float, float, float]]] = [[] for _ in range(nb)]
         self.settled = np.zeros(nb, dtype=np.int64)
+        self.t_reached = np.full(nb, np.nan)
         # phases: 0 excite, 1 sustain, 2 stop, and their start times
         self.phase = np.zeros(nb, dtype=np.int64)
         self.t_sustain = np.full(nb, np.nan)
@@ -399,9 +415,12 @@ class ThresholdLaw(Controller):
                 a = kp * e + z
             self.z[b], self.a[b] = z, min(max(a, 0.0), float(self.a_max[b]))
             if self.phase[b] == 0:
-                close = abs(A - self.amplitude) <= self.settle_tolerance * self.amplitude
-                self.settled[b] = self.settled[b] + 1 if close else 0
-                if self.settled[b] >= self.settle_turns:
+                error = abs(A - self.amplitude) / self.amplitude
+                self.settled[b] = self.settled[b] + 1 if error <= self.settle_tolerance else 0
+                if error <= REACH_TOLERANCE and not np.isfinite(self.t_reached[b]):
+                    self.t_reached[b] = tb
+                late = tb - self.t_reached[b] >= self.settle_periods * self.measured_period[b]
+                if self.settled[b] >= self.settle_turns or late:
                     self._enter_sustain(b, tb)
 
     def _enter_sustain(self, b: int, t1: float) -> None:
@@ -467,6 +486,7 @@ class ThresholdLaw(Controller):
             "gains": list(self.gains),
             "switches": int(self.switches[b]),
             "turning_points": len(t),
+            "reach_time": float(self.t_reached[b]) if np.isfinite(self.t_reached[b]) else None,
             "settle_time": float(self.t_sustain[b]) if np.isfinite(self.t_sustain[b]) else None,
             "measured_period": (float(self.measured_period[b]) if np.isfinite(self.measured_period[b])
                                 else None),
