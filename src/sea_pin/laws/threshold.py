@@ -27,7 +27,7 @@ after a disturbance), the switch happens at that turning point.
 The outer loop sets a cycle by cycle. At every turning point j of the link (a sign change
 of the modal velocity :math:`\hat w^\top\dot q`, :func:`turning_points`) it measures the
 amplitude :math:`A_j`, the largest joint excursion :math:`\max_i |q_i - q^*_i|` there
-(:func:`turning_amplitude`: a parabola through the samples around the turn), scales it to the
+(:func:`turning_amplitude`: a polynomial fitted to the samples around the turn), scales it to the
 larger side of the last period, :math:`\hat A_j = A_j \max(A_{j-1}, A_{j-2}) / A_{j-2}`
 (:func:`controlled_amplitude`; 1 for a symmetric oscillation, so gravity's asymmetry is
 controlled on the larger side), and runs a PI controller on the error along :math:`\hat w`:
@@ -88,6 +88,9 @@ SETTLE_PERIODS = 30.0
 #: Turning points closer than this fraction of the linear period to the last one are ignored
 #: (a wiggle of a faster mode in the modal velocity is no turning point of the oscillation).
 MIN_HALF_PERIOD = 0.25
+#: Samples on either side of a turning point whose polynomial gives its amplitude, and its degree.
+PEAK_SAMPLES = 5
+PEAK_DEGREE = 6
 #: Phases of the law, in order.
 PHASES = ("excite", "sustain", "stop")
 #: Keys of an experiment's ``[law_options]`` table the law reads.
@@ -152,34 +155,34 @@ def controlled_amplitude(amplitudes: ArrayLike) -> float:
     return float(amps[-1] * period_amplitude(amps[-3:-1]) / amps[-3])
 
 
-def parabolic_peak(y0: ArrayLike, y1: ArrayLike, y2: ArrayLike) -> FloatArray:
-    """Extreme value of the parabola through three equally spaced samples (elementwise).
+def peak_weights(dt: float, samples: int = PEAK_SAMPLES, degree: int = PEAK_DEGREE,
+                 grid: int = 401) -> FloatArray:
+    """Linear map from ``2 samples`` consecutive values to a least-squares polynomial on a fine grid.
 
-    Used on the link excursions around a turning point; a flat or ill-conditioned triple
-    (the vertex more than 1.5 samples from the middle one) gives the largest |sample| with
-    its sign instead.
+    The polynomial of ``degree`` fitted to samples -samples .. samples - 1 (times in units of
+    dt), evaluated at ``grid`` points between samples -2 and +1 around the turning point
+    (which lies between samples -1 and 0). Shape (grid, 2 samples).
     """
-    y0, y1, y2 = (np.asarray(y, float) for y in (y0, y1, y2))
-    slope = 0.5 * (y2 - y0)
-    curv = y2 - 2.0 * y1 + y0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        shift = -slope / curv
-        vertex = y1 - 0.5 * slope * slope / curv
-    stack = np.stack((y0, y1, y2))
-    largest = np.take_along_axis(stack, np.argmax(np.abs(stack), axis=0)[None], axis=0)[0]
-    return np.where(np.isfinite(shift) & (np.abs(shift) <= 1.5), vertex, largest)
+    u = np.arange(-samples, samples, dtype=float)
+    fine = np.linspace(-2.0, 1.0, grid)
+    fit = np.linalg.pinv(np.vander(u, degree + 1))
+    return np.vander(fine, degree + 1) @ fit
 
 
-def turning_amplitude(x0: FloatArray, x1: FloatArray, x2: FloatArray) -> FloatArray:
+def turning_amplitude(window: FloatArray, weights: FloatArray) -> FloatArray:
     """Amplitude at a turning point: max_i |peak of joint i's excursion| [rad].
 
+    The peak of each joint is that of a polynomial fitted to the samples around the turn
+    (:func:`peak_weights`): unlike a parabola through three samples, it follows the ripple of
+    a faster mode, so the amplitude does not depend on where the samples fall.
+
     Args:
-        x0: Link excursions q - q* [rad] at the first of three consecutive samples around
-            the turning point, (..., n).
-        x1: ... at the second.
-        x2: ... at the third.
+        window: Link excursions q - q* [rad] at the samples of :func:`peak_weights`,
+            shape (2 samples, ..., n), oldest first.
+        weights: :func:`peak_weights` of the sample period.
     """
-    return np.max(np.abs(parabolic_peak(x0, x1, x2)), axis=-1)
+    curve = np.tensordot(weights, window, axes=(1, 0))
+    return np.max(np.abs(curve), axis=(0, -1))
 
 
 def crossing_time(t0: ArrayLike, dt: float, v0: ArrayLike, v1: ArrayLike) -> FloatArray:
@@ -197,7 +200,7 @@ def turning_points(t: ArrayLike, q: ArrayLike, dq: ArrayLike, q_star: ArrayLike,
     A turning point is a sign change of the modal velocity (:func:`modal_velocity`) between
     two samples, at least ``min_gap`` seconds after the previous one; its time is the
     linear zero crossing (:func:`crossing_time`), its amplitude :func:`turning_amplitude` of
-    the last three samples.
+    the :data:`PEAK_SAMPLES` samples on either side.
 
     Args:
         t: Sample times [s], (T,), equally spaced.
@@ -215,16 +218,19 @@ def turning_points(t: ArrayLike, q: ArrayLike, dq: ArrayLike, q_star: ArrayLike,
     x = np.asarray(q, float) - np.asarray(q_star, float)
     v = modal_velocity(np.asarray(dq, float), np.asarray(w, float))
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    cand = np.flatnonzero(((v[1:-1] > 0) & (v[2:] <= 0)) | ((v[1:-1] < 0) & (v[2:] >= 0))) + 2
+    cand = np.flatnonzero(((v[:-1] > 0) & (v[1:] <= 0)) | ((v[:-1] < 0) & (v[1:] >= 0))) + 1
+    weights = peak_weights(dt)
     times, amps, signs = [], [], []
     last = -np.inf
     for k in cand.tolist():
+        if k < PEAK_SAMPLES or k + PEAK_SAMPLES > len(t):
+            continue
         tk = float(crossing_time(t[k - 1], dt, v[k - 1], v[k]))
         if tk - last < min_gap:
             continue
         last = tk
         times.append(tk)
-        amps.append(float(turning_amplitude(x[k - 2], x[k - 1], x[k])))
+        amps.append(float(turning_amplitude(x[k - PEAK_SAMPLES : k + PEAK_SAMPLES], weights)))
         signs.append(1.0 if v[k - 1] > 0 else -1.0)
     return np.array(times), np.array(amps), np.array(signs)
 
@@ -335,10 +341,15 @@ class ThresholdLaw(Controller):
         self.level_from = np.zeros(nb)
         self.level_to = self.a.copy()
         self.t_switch = np.zeros(nb)
-        self.switches = np.ones(nb, dtype=np.int64)
+        self.switch_times: list[list[float]] = [[0.0] for _ in range(nb)]
         # turning-point detection
         self.v_prev = np.zeros(nb)
-        self.x_hist = np.zeros((2, nb, n))
+        self.tau_prev = np.zeros(nb)
+        self.x_buf = np.zeros((2 * PEAK_SAMPLES, nb, n))  # ring buffer of the last samples
+        self.peak_w = peak_weights(systems.dt)
+        self.pending = np.full(nb, -1, dtype=np.int64)  # sample of a turning point awaiting its amplitude
+        self.pending_t = np.zeros(nb)
+        self.pending_sign = np.zeros(nb)
         self.t_turn = np.full(nb, -np.inf)
         self.turns: list[list[tuple[float, float, float]]] = [[] for _ in range(nb)]
         self.settled = np.zeros(nb, dtype=np.int64)
@@ -356,27 +367,48 @@ class ThresholdLaw(Controller):
         s = self.systems
         x = state.q - self._q_star
         v = modal_velocity(state.dq, self.w)
+        P = PEAK_SAMPLES
+        self.x_buf[k % (2 * P)] = x
         turned = np.zeros(s.nb, dtype=bool)
-        if k >= 2:
+        t_turn = np.full(s.nb, t)
+        if k >= P:
             turned = ((self.v_prev > 0) & (v <= 0)) | ((self.v_prev < 0) & (v >= 0))
             if turned.any():
                 t_turn = crossing_time((k - 1) * s.dt, s.dt, self.v_prev, v)
                 turned &= t_turn - self.t_turn >= MIN_HALF_PERIOD * self.period0
-                if turned.any():
-                    amp = turning_amplitude(self.x_hist[0], self.x_hist[1], x)
-                    self._turning(np.flatnonzero(turned), t_turn, amp)
-        # the switching rule (excite and sustain, once the last transition is done)
+                self.t_turn = np.where(turned, t_turn, self.t_turn)
+                self.pending = np.where(turned, k, self.pending)
+                self.pending_t = np.where(turned, t_turn, self.pending_t)
+                self.pending_sign = np.where(turned, np.sign(self.v_prev), self.pending_sign)
+        ready = self.pending == k - P + 1  # the samples after the turn are in: measure it
+        if ready.any():
+            window = self.x_buf[(np.arange(k - 2 * P + 1, k + 1)) % (2 * P)]
+            amp = turning_amplitude(window, self.peak_w)
+            for b in np.flatnonzero(ready).tolist():
+                self._turning(b, float(self.pending_t[b]), float(amp[b]), float(self.pending_sign[b]))
+            self.pending = np.where(ready, -1, self.pending)
+        # the switching rule (excite and sustain, once the last transition is done); a switch
+        # starts at the interpolated crossing time, not at the sample after it, so that its
+        # timing does not jitter with the sample grid
+        tau_w = elastic_torque(state.q, state.theta, self._q_star, self._theta_star, self._K, self.w)
         active = (self.phase < 2) & (t - self.t_switch >= self.T_s)
         if active.any():
-            tau_w = elastic_torque(state.q, state.theta, self._q_star, self._theta_star, self._K, self.w)
             late = turned & (np.sign(self.v_prev) == self.sigma)  # turned back short of the threshold
-            flip = active & (switch_due(self.sigma, tau_w, self.tau_th) | late)
+            due = switch_due(self.sigma, tau_w, self.tau_th)
+            flip = active & (due | late)
             if flip.any():
+                margin_prev = self.sigma * self.tau_prev + self.tau_th
+                crossed = due & (k >= 1) & np.isfinite(margin_prev) & (margin_prev > 0)
+                t_cross = crossing_time(t - s.dt, s.dt, np.where(crossed, margin_prev, 1.0),
+                                        np.where(crossed, self.sigma * tau_w + self.tau_th, 0.0))
+                start = np.where(late, t_turn, np.where(crossed, t_cross, t))
                 self.level_from = np.where(flip, self.level_to, self.level_from)
                 self.sigma = np.where(flip, -self.sigma, self.sigma)
                 self.level_to = np.where(flip, self.sigma * self.a, self.level_to)
-                self.t_switch = np.where(flip, t, self.t_switch)
-                self.switches += flip
+                self.t_switch = np.where(flip, start, self.t_switch)
+                for b in np.flatnonzero(flip).tolist():
+                    self.switch_times[b].append(float(start[b]))
+        self.tau_prev = tau_w
         ending = (self.phase == 1) & (t >= self.t_stop)
         if ending.any():
             level, _ = set_point(self.level_from, self.level_to, self.t_switch, self.T_s, t)
@@ -387,41 +419,37 @@ class ThresholdLaw(Controller):
         if self.max_excite is not None and t >= self.max_excite:
             for b in np.flatnonzero(self.phase == 0).tolist():
                 self.failures.setdefault(b, self._give_up(b))
-        self.x_hist[0], self.x_hist[1] = self.x_hist[1], x
         self.v_prev = v
         level, rate = set_point(self.level_from, self.level_to, self.t_switch, self.T_s, t)
         theta_ref = self._theta_star + level[:, None] * self.w
         return (pd_feedback(self._kp, self._kd, state.theta, state.dtheta, theta_ref, rate[:, None] * self.w)
                 + self._hold)
 
-    def _turning(self, idx: np.ndarray, t_turn: FloatArray, amp: FloatArray) -> None:
-        """Record the turning points of systems ``idx``; the outer loop and the phase changes."""
+    def _turning(self, b: int, tb: float, amp: float, sign: float) -> None:
+        """Record a turning point of system b; the outer loop and the phase changes."""
         kp, ki = self.gains
-        for b in idx.tolist():
-            tb = float(t_turn[b])
-            turns = self.turns[b]
-            turns.append((tb, float(amp[b]), float(np.sign(self.v_prev[b]))))
-            self.t_turn[b] = tb
-            if len(turns) >= 3:
-                self.measured_period[b] = tb - turns[-3][0]
-            if self.phase[b] == 2:
-                continue
-            A = controlled_amplitude([p[1] for p in turns[-3:]])
-            e = float(self.amplitude - A) / float(self.w_inf[b])  # along w [rad]
-            z = self.z[b] + ki * e
+        turns = self.turns[b]
+        turns.append((tb, amp, sign))
+        if len(turns) >= 3:
+            self.measured_period[b] = tb - turns[-3][0]
+        if self.phase[b] == 2:
+            return
+        A = controlled_amplitude([p[1] for p in turns[-3:]])
+        e = float(self.amplitude - A) / float(self.w_inf[b])  # along w [rad]
+        z = self.z[b] + ki * e
+        a = kp * e + z
+        if (a <= 0.0 and e < 0) or (a >= self.a_max[b] and e > 0):  # saturated: do not integrate
+            z = self.z[b]
             a = kp * e + z
-            if (a <= 0.0 and e < 0) or (a >= self.a_max[b] and e > 0):  # saturated: do not integrate
-                z = self.z[b]
-                a = kp * e + z
-            self.z[b], self.a[b] = z, min(max(a, 0.0), float(self.a_max[b]))
-            if self.phase[b] == 0:
-                error = abs(A - self.amplitude) / self.amplitude
-                self.settled[b] = self.settled[b] + 1 if error <= self.settle_tolerance else 0
-                if error <= REACH_TOLERANCE and not np.isfinite(self.t_reached[b]):
-                    self.t_reached[b] = tb
-                late = tb - self.t_reached[b] >= self.settle_periods * self.measured_period[b]
-                if self.settled[b] >= self.settle_turns or late:
-                    self._enter_sustain(b, tb)
+        self.z[b], self.a[b] = z, min(max(a, 0.0), float(self.a_max[b]))
+        if self.phase[b] == 0:
+            error = abs(A - self.amplitude) / self.amplitude
+            self.settled[b] = self.settled[b] + 1 if error <= self.settle_tolerance else 0
+            if error <= REACH_TOLERANCE and not np.isfinite(self.t_reached[b]):
+                self.t_reached[b] = tb
+            late = tb - self.t_reached[b] >= self.settle_periods * self.measured_period[b]
+            if self.settled[b] >= self.settle_turns or late:
+                self._enter_sustain(b, tb)
 
     def _enter_sustain(self, b: int, t1: float) -> None:
         """Sustain from turning point time t1: a window of whole measured periods, then stop."""
@@ -484,7 +512,7 @@ class ThresholdLaw(Controller):
             "switch_amplitude": float(self.a[b]),
             "max_switch_amplitude": float(self.a_max[b]),
             "gains": list(self.gains),
-            "switches": int(self.switches[b]),
+            "switches": len(self.switch_times[b]),
             "turning_points": len(t),
             "reach_time": float(self.t_reached[b]) if np.isfinite(self.t_reached[b]) else None,
             "settle_time": float(self.t_sustain[b]) if np.isfinite(self.t_sustain[b]) else None,
@@ -499,6 +527,7 @@ class ThresholdLaw(Controller):
         """Every evolving array and the turning-point lists (copies)."""
         out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in super().state_dict().items()}
         out["turns"] = [list(x) for x in self.turns]
+        out["switch_times"] = [list(x) for x in self.switch_times]
         out["failures"] = dict(self.failures)
         return out
 
