@@ -11,10 +11,12 @@ Subpackages, in the order of the data flow:
 * :mod:`sea_pin.dynamics` — the robot (URDF + SEA parameters), eigenmode shaping, damping
   schedules and the flexible-joint plant (eq. 5-15);
 * :mod:`sea_pin.laws` — closed-loop laws: the paper's generator, motor filter and PD
-  (eq. 16-20), passive and set-point laws, and the interface a new law implements;
+  (eq. 16-20), torque-threshold switching, passive and set-point laws, and the interface a
+  new law implements;
 * :mod:`sea_pin.engine` — the one closed loop for single runs and batches, its Pinocchio
   backend, metrics (eq. 23-24), results and checkpoints;
-* :mod:`sea_pin.studies` — experiments, stiffness sweeps, design, the paper reproduction;
+* :mod:`sea_pin.studies` — experiments, stiffness sweeps, design, the paper reproduction,
+  model error and the comparison of laws;
 * :mod:`sea_pin.views` — meshcat views and matplotlib figures (not loaded by ``import sea_pin``);
 * :mod:`sea_pin.cli` — the ``sea-pin`` command.
 """
@@ -56,8 +58,11 @@ from .laws.generator import Seed
 from .laws.motor_filter import MotorFilter
 from .laws.paper import PaperLaw, TrajectoryGenerator
 from .laws.passive import Passive, SetpointPD
+from .laws.threshold import ThresholdLaw
 from .laws.tracking import DesiredTrajectory, FilteredTracking
+from .studies.compare import Comparison, compare_laws
 from .studies.experiment import Experiment, run_experiment
+from .studies.plant_error import PlantError
 from .studies.sweep import SweepResult, run_sweep
 
 __version__ = "0.2.0"
@@ -65,6 +70,7 @@ __version__ = "0.2.0"
 __all__ = [
     "Checkpoint",
     "Command",
+    "Comparison",
     "ConfigurationError",
     "Controller",
     "DampingSchedule",
@@ -80,6 +86,7 @@ __all__ = [
     "ParameterError",
     "Passive",
     "Phase",
+    "PlantError",
     "PlantState",
     "Reference",
     "RobotFileError",
@@ -93,9 +100,11 @@ __all__ = [
     "Shaping",
     "SweepResult",
     "Systems",
+    "ThresholdLaw",
     "Trajectory",
     "TrajectoryGenerator",
     "bundled_robot_names",
+    "compare_laws",
     "desired_amplitude",
     "desired_stiffness",
     "eigenvalue_variation",

@@ -324,7 +324,7 @@ class Comparison:
             for name, lr in self.runs.items():
                 s = lr.spread()
                 work = s["energy"]["elastic.positive_work_per_cycle"]
-                cells = [name, f"{s['bounded']}/{n}", f"{s['ok']}/{n}", _spread(s["amplitude_error"], "+.2%"),
+                cells = [name, f"{s['bounded']}/{n}", f"{s['ok']}/{n}", _spread(s["amplitude_error"], "+.3%"),
                          _spread(s["alpha"], ".3f"), _spread(work, ".4g")]
                 lines.append("| " + " | ".join(cells) + " |")
         if self.nnm:
