@@ -18,8 +18,10 @@ stretched against the motor's side, the link has swung past the motor's position
 thresholds :math:`\mp\tau_\mathrm{th}` are a hysteresis band, and each switch moves the torque
 away from the next one, so there is no chattering. A switch moves the set-point along the
 quintic ramp (C², :func:`~sea_pin.dynamics.schedule.smoothstep5`) over a switching time
-:math:`T_s` (default a quarter of the linear period), and the motor PD of eq. (19) tracks it
-with the holding torque :math:`g(q^*)` (:func:`set_point`, :func:`~sea_pin.laws.pd.pd_feedback`).
+:math:`T_s` (default a quarter of the linear period), starting at the crossing time
+interpolated between the samples (so that the switch does not jitter with the sample grid),
+and the motor PD of eq. (19) tracks it with the holding torque :math:`g(q^*)`
+(:func:`set_point`, :func:`~sea_pin.laws.pd.pd_feedback`).
 From rest the first push is a switch at t = 0 from :math:`\theta^*` to :math:`\theta^* + a\hat w`;
 if the link turns back before it reaches the threshold (too little amplitude, at the start or
 after a disturbance), the switch happens at that turning point.
@@ -27,8 +29,8 @@ after a disturbance), the switch happens at that turning point.
 The outer loop sets a cycle by cycle. At every turning point j of the link (a sign change
 of the modal velocity :math:`\hat w^\top\dot q`, :func:`turning_points`) it measures the
 amplitude :math:`A_j`, the largest joint excursion :math:`\max_i |q_i - q^*_i|` there
-(:func:`turning_amplitude`: a polynomial fitted to the samples around the turn), scales it to the
-larger side of the last period, :math:`\hat A_j = A_j \max(A_{j-1}, A_{j-2}) / A_{j-2}`
+(:func:`turning_amplitude`: a polynomial fitted to the samples around the turn), scales it
+to the larger side of the last period, :math:`\hat A_j = A_j \max(A_{j-1}, A_{j-2}) / A_{j-2}`
 (:func:`controlled_amplitude`; 1 for a symmetric oscillation, so gravity's asymmetry is
 controlled on the larger side), and runs a PI controller on the error along :math:`\hat w`:
 
@@ -43,13 +45,15 @@ integral settles on what the damping takes per half cycle, so the amplitude sett
 target whatever the damping. The gains are small (default :data:`GAINS`) because a larger a
 first *shortens* the swing it is switched in (the set-point moves away from the link) and
 lengthens only the next ones: the loop has a delay of about one half cycle. The law uses
-only K (nominal) and the mode direction at q*, never M(q) or c(q, dq).
+only the nominal K, g(q*) and the mode direction at q*, never M(q) along the motion or
+c(q, dq).
 
 Phases: "excite" until the measured amplitude is within ``settle_tolerance`` of the target
 at ``settle_turns`` consecutive turning points, or at the latest ``settle_periods`` measured
 periods after it first came within :data:`REACH_TOLERANCE` of it (a plant unlike the model
-may keep a beat of another mode that no amplitude loop removes); "sustain" (the outer loop keeps running)
-for ``sustain_periods`` measured periods, the evaluation window being those whole periods;
+may keep a beat of another mode that no amplitude loop removes); "sustain" (the outer loop
+keeps running) for ``sustain_periods`` measured periods, the evaluation window being those
+whole periods;
 "stop": the set-point returns to :math:`\theta^*` over :math:`T_s` and stays (the oscillation
 decays through the damping).
 """
