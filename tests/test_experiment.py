@@ -103,7 +103,9 @@ def test_stiffness_embodiment_zero_when_springs_are_the_desired_stiffness():
 
 
 def test_without_a_sustain_phase_the_window_is_whole_periods_of_the_run():
-    run = run_experiment(Experiment(robot="paper-sim", duration=2.0, schedule=DampingSchedule.constant(-0.05)))
+    run = run_experiment(
+        Experiment(robot="paper-sim", duration=2.0, schedule=DampingSchedule.constant(-0.05))
+    )
     t1, t2 = run.summary["window"]
     assert t1 == 0.0
     assert t2 == pytest.approx(np.floor(2.0 / run.summary["period"]) * run.summary["period"], rel=1e-12)

@@ -153,7 +153,9 @@ def test_per_mode_damping_matches_eq12():
     M = robot.mass_matrix(q)
     D_d = sh.modal_damping(M, [-0.3, 0.2])
     expected = -np.linalg.solve(M, D_d @ dq + sh.lambda0 * M @ (q - sh.q_star))
-    got = per_mode_acceleration(robot, sh.K_eff, q, dq, np.array([-0.3, 0.2]), sh.omega0, sh.lambda0, sh.q_star)
+    got = per_mode_acceleration(
+        robot, sh.K_eff, q, dq, np.array([-0.3, 0.2]), sh.omega0, sh.lambda0, sh.q_star
+    )
     np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 

@@ -46,11 +46,21 @@ def test_sweep_points_equal_single_runs(base, local):
     assert local.experiment["substeps"] == grid_substeps(base, [(a, b) for a in K1 for b in K2])
     for i, k1 in enumerate(K1):
         for j, k2 in enumerate(K2):
-            single = run_experiment(base.replace(substeps=local.experiment["substeps"], sea={"stiffness": [k1, k2]}))
+            single = run_experiment(
+                base.replace(substeps=local.experiment["substeps"], sea={"stiffness": [k1, k2]})
+            )
             assert local.status[i, j] == single.summary["status"] == "ok"
             point = local.point(i, j).summary
-            for key in ("alpha", "beta", "eigenvalue_variation", "lambda0", "max_link_tracking_error",
-                        "motor_energy", "window", "phases"):
+            for key in (
+                "alpha",
+                "beta",
+                "eigenvalue_variation",
+                "lambda0",
+                "max_link_tracking_error",
+                "motor_energy",
+                "window",
+                "phases",
+            ):
                 assert point[key] == single.summary[key], key
 
 
@@ -206,8 +216,19 @@ def test_cli_workers_equal_the_local_sweep(base, local, tmp_path):
     parser = argparse.ArgumentParser()
     cli_sweep.add_arguments(parser)
     base.to_toml(tmp_path / "base.toml")
-    args = parser.parse_args([str(tmp_path / "base.toml"), "--k1", "300:600:2", "--k2",
-                              "350:650:2", "--out", str(tmp_path / "out"), "--workers", "2"])
+    args = parser.parse_args(
+        [
+            str(tmp_path / "base.toml"),
+            "--k1",
+            "300:600:2",
+            "--k2",
+            "350:650:2",
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "2",
+        ]
+    )
     assert args.batch_size is None
     parsed = cli_sweep.experiment_from_args(args)
     assert parsed.resolved_schedule() == base.resolved_schedule()
