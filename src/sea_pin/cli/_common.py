@@ -1,12 +1,19 @@
-"""Helpers shared by the sub-commands: argument types and the robot options."""
+"""Helpers shared by the sub-commands: argument types, the robot options, output folders, progress."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fnmatch
+import os
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
+from .._io import atomic_output_dir
 from .._validation import parse_float_list
-from ..errors import SeaPinError
+from ..errors import OutputExistsError, SeaPinError
 
 
 def floats(name: str) -> Any:
@@ -35,3 +42,71 @@ def add_robot_arguments(
         metavar="K1,K2,...",
         help="spring stiffness per joint [Nm/rad] (default: the robot's parameter file)",
     )
+
+
+@contextlib.contextmanager
+def output_folder(path: str | os.PathLike[str], command: str, marker: str,
+                  patterns: Sequence[str]) -> Iterator[Path]:
+    """The ``--out`` folder of a command, written atomically (:func:`~sea_pin._io.atomic_output_dir`).
+
+    The command writes into the yielded temporary folder, renamed to ``path`` when the block
+    succeeds; a failure leaves ``path`` as it was. An existing non-empty folder is replaced
+    only when it is an earlier output of the same command: it holds ``marker`` and nothing
+    that ``patterns`` (the names the command writes, shell-style) do not match. So a rerun
+    overwrites its own results, but ``--out ~`` or a folder of other files is refused before
+    any work starts.
+
+    Args:
+        path: The ``--out`` value.
+        command: The sub-command, for the message.
+        marker: A file every output of the command holds (e.g. ``summary.json``).
+        patterns: Names of everything the command may write.
+
+    Raises:
+        OutputExistsError: ``path`` is a file or a folder of other files.
+    """
+    target = Path(path).expanduser().resolve()
+    replace = False
+    if target.is_dir():
+        names = sorted(p.name for p in target.iterdir())
+        if names:
+            foreign = [n for n in names if not any(fnmatch.fnmatchcase(n, pat) for pat in patterns)]
+            if marker not in names or foreign:
+                odd = foreign or names
+                shown = ", ".join(repr(n) for n in odd[:3]) + (", ..." if len(odd) > 3 else "")
+                raise OutputExistsError(
+                    f"--out {str(path)!r} is a folder that holds {shown}, not an earlier 'sea-pin {command}' "
+                    f"output (which holds {marker}); choose a new or empty folder, or remove it")
+            replace = True
+    with atomic_output_dir(target, replace=replace) as tmp:
+        yield tmp
+
+
+def show_progress() -> bool:
+    """Whether to draw progress bars: stderr is a terminal and the ``CI`` variable is unset."""
+    return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+def progress_bar(total: float | None, unit: str, desc: str) -> Any:
+    """A tqdm bar on stderr when :func:`show_progress`, else ``None``."""
+    if not show_progress():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, unit_scale=True, desc=desc, file=sys.stderr, dynamic_ncols=True)
+
+
+def echo_with(bar: Any, replace: tuple[str, str] | None = None) -> Callable[[str], None]:
+    """A printer of progress messages that keeps ``bar`` (or ``None``) below them.
+
+    ``replace`` = (old, new) rewrites a temporary output path into the final one.
+    """
+    def echo(message: str) -> None:
+        if replace is not None:
+            message = message.replace(*replace)
+        if bar is None:
+            print(message, flush=True)
+        else:
+            bar.write(message)
+
+    return echo

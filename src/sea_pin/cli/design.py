@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 from pathlib import Path
@@ -13,6 +14,7 @@ from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
+from ..engine.results import json_safe
 from ..errors import ParameterError
 from ..studies.design import (
     DESIGN_AMPLITUDE,
@@ -27,6 +29,7 @@ from ..studies.design import (
     optimise_stiffness,
 )
 from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment
+from ._common import output_folder, progress_bar
 
 
 # ------------------------------------------------------------------ CLI: sea-pin design
@@ -41,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stiffness bounds LO:HI for every joint, or LO:HI,LO:HI,... per "
                              "joint [Nm/rad] (default: the robot's stiffness_range, else "
                              "0.25x to 4x its stiffness)")
-    parser.add_argument("--budget", type=int, default=30, help="closed-loop runs in total")
+    parser.add_argument("--budget", type=int, default=30, help="closed-loop runs in total, at most")
     parser.add_argument("--grid-points", type=int, default=None,
                         help="grid values per joint (default 3 for up to 2 joints, else 1: "
                              "start the search at the robot's stiffness)")
@@ -106,17 +109,29 @@ def run(args: argparse.Namespace) -> int:
     print(f"one-mode diagonal (least-squares eigenvalues) [Nm/rad]: {one_mode}  "
           f"(eigenvalue spread {one_mode_residual(robot, one_mode, lam):.4f})")
     grid_points = args.grid_points or (3 if robot.n <= 2 else 1)
-    result = optimise_stiffness(experiment, bounds, grid_points=grid_points,
-                                budget=args.budget, robot=robot)
-    print(f"alpha-optimal stiffness over {result.n_evaluations} runs [Nm/rad]: "
-          f"{result.stiffness}  alpha = {result.alpha:.4f}, beta = {result.beta:.4f} "
-          f"(best grid alpha {result.grid_best_alpha:.4f})")
-    if args.out is not None:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    with contextlib.ExitStack() as stack:
+        # the folder is checked before the runs, and written only when they all succeed
+        tmp = None if args.out is None else stack.enter_context(
+            output_folder(args.out, "design", "design.json", ("design.json",)))
+        bar = progress_bar(args.budget, "run", "design (closed-loop runs, at most)")
+        if bar is not None:
+            stack.callback(bar.close)
+
+        def advance(done: int, budget: int) -> None:
+            bar.update(done - bar.n)
+
+        result = optimise_stiffness(experiment, bounds, grid_points=grid_points, budget=args.budget,
+                                    robot=robot, progress=None if bar is None else advance)
+        if bar is not None:
+            bar.close()
+        print(f"alpha-optimal stiffness over {result.n_evaluations} runs [Nm/rad]: "
+              f"{result.stiffness}  alpha = {result.alpha:.4f}, beta = {result.beta:.4f} "
+              f"(best grid alpha {result.grid_best_alpha:.4f})")
+        if tmp is None:
+            return 0
         payload = {
             "robot": robot.name,
-            "experiment": experiment.to_dict(),
+            "experiment": experiment.recorded(robot).to_dict(),
             "lambda0": lam,
             "ideal_stiffness": K_star.tolist(),
             "coupling_share": coupling_share(K_star),
@@ -124,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
             "one_mode_diagonal": one_mode.tolist(),
             "optimum": result.to_dict(),
         }
-        atomic_write(out / "design.json", lambda f: f.write(json.dumps(payload, indent=2).encode()))
-        print(f"wrote {out / 'design.json'}")
+        text = json.dumps(json_safe(payload), indent=2, allow_nan=False)
+        atomic_write(tmp / "design.json", lambda f: f.write(text.encode()))
+    print(f"wrote {Path(args.out) / 'design.json'}")
     return 0
 

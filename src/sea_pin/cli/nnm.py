@@ -9,13 +9,17 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
 from ..dynamics.nnm import HeldMotorSystem, linear_limit_energy, nnm_family
 from ..dynamics.robots import load_robot
 from ..errors import ParameterError
-from ._common import floats
+from ._common import floats, output_folder
+
+#: What ``sea-pin nnm`` writes into ``--out``.
+OUTPUTS = ("backbone.npz", "orbits.npz", "summary.json", "*.png", "*.html")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -53,15 +57,20 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(
                 f"robot '{robot.name}' has no finite deflection limit or joint range to size the "
                 "family by; give --max-energy E [J]")
-    family = nnm_family(system, mode=args.mode, max_energy=max_energy, points=args.points)
-    out = family.save(args.out)
-    # matplotlib loads only once there is something to draw
-    from ..views.nnm import export_family_html, save_family_figures
+    with output_folder(args.out, "nnm", "backbone.npz", OUTPUTS) as tmp:  # all files or none
+        family = nnm_family(system, mode=args.mode, max_energy=max_energy, points=args.points)
+        family.save(tmp)
+        # matplotlib loads only once there is something to draw
+        from ..views.nnm import export_family_html, save_family_figures
 
-    written = [out / "backbone.npz", out / "orbits.npz", out / "summary.json",
-               *save_family_figures(family, out)]
-    if args.html:
-        written.append(export_family_html(family, robot, args.html))
+        out = Path(args.out)
+        written = [out / "backbone.npz", out / "orbits.npz", out / "summary.json",
+                   *(out / p.name for p in save_family_figures(family, tmp))]
+        if args.html:
+            page = Path(args.html)
+            inside = page.expanduser().resolve().parent == out.expanduser().resolve()
+            export_family_html(family, robot, tmp / page.name if inside else page)
+            written.append(page)
     if args.json:
         print(json.dumps(family.to_summary(), indent=2))
         return 0

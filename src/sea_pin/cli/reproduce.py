@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
 
+from ..engine.loop import observe_progress
 from ..errors import ConfigurationError
 from ..studies.report import reproduce
+from ._common import echo_with, output_folder, progress_bar
+
+#: What ``sea-pin reproduce`` writes into ``--out``: report.md, reproduce.json, the figures,
+#: the animation and the sweep's folder.
+OUTPUTS = ("report.md", "*.json", "*.png", "*.html", "*.npz", "sweep")
 
 
 # ----------------------------------------------------------------------- CLI
@@ -21,9 +28,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``sea-pin reproduce``; exit code 1 if a part of the run failed (see report.md)."""
+    """Run ``sea-pin reproduce``; exit code 1 if a part of the run failed (see report.md).
+
+    The outputs appear in ``--out`` only when every study has run (a failure leaves nothing).
+    On a terminal a progress bar counts the simulated time of all runs.
+    """
     if args.grid < 2:
         raise ConfigurationError(f"--grid {args.grid}: need at least 2 points per axis")
-    numbers = reproduce(args.out, grid=args.grid, quick=args.quick, echo=print)
+    with output_folder(args.out, "reproduce", "report.md", OUTPUTS) as tmp:
+        bar = progress_bar(None, "s", "reproduce (simulated time)")
+        with contextlib.ExitStack() as stack:
+            if bar is not None:
+                stack.callback(bar.close)
+                stack.enter_context(observe_progress(bar.update))
+            numbers = reproduce(tmp, grid=args.grid, quick=args.quick,
+                                echo=echo_with(bar, (str(tmp), str(args.out))))
     return 1 if numbers["problems"] else 0
-

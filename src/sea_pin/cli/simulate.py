@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import shutil
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -10,16 +12,21 @@ import numpy as np
 from ..dynamics.schedule import DampingSchedule, Phase
 from ..errors import ConfigurationError
 from ..studies.experiment import Experiment, run_experiment
-from ._common import add_robot_arguments, floats
+from ._common import add_robot_arguments, floats, output_folder
+
+#: What ``sea-pin simulate`` writes into ``--out`` (``*.html``: a page of ``--html`` placed there).
+OUTPUTS = ("trajectory.npz", "summary.json", "experiment.toml", "*.html")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin simulate``."""
     p.add_argument("experiment", nargs="?",
-                   help="experiment file (.toml); flags override it (default: the robot's default experiment)")
+                   help="experiment file (.toml); flags override it (default: the robot's default "
+                        "experiment)")
     add_robot_arguments(p)
     p.add_argument("--xi", type=float,
-                   help="damping ratio of the excite phase, negative (default -0.42/sqrt(2) = -0.297, as Fig. 6)")
+                   help="damping ratio of the excite phase, negative (default -0.42/sqrt(2) = -0.297, "
+                        "as Fig. 6)")
     p.add_argument("--amplitude", type=float,
                    help="excite until this desired amplitude [rad] (default: paper-sim 0.5, paper-hw 0.15, "
                         "ur5 and panda 0.1, other robots 0.2)")
@@ -27,13 +34,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--substeps", type=int,
                    help="RK4 plant steps per controller sample (default: from the fastest linearised mode, "
                         "h omega <= 0.05 free / 0.1 held)")
-    p.add_argument("--rate", type=float, help="controller rate [Hz] (default: the parameter file's, usually 1000)")
+    p.add_argument("--rate", type=float,
+                   help="controller rate [Hz] (default: the parameter file's, usually 1000)")
     p.add_argument("--kp", type=floats("--kp"), metavar="KP1,KP2,...",
                    help="motor PD stiffness [Nm/rad] (default: the parameter file's)")
     p.add_argument("--law", default=None,
-                   help="closed-loop law: paper (the paper's generator, filter and PD), passive, or another of "
-                        "sea_pin's laws (default: the experiment file's, else paper)")
-    p.add_argument("--passive", action="store_true", help="plant alone, tau_m = 0, from rest (same as --law passive)")
+                   help="closed-loop law: paper (the paper's generator, filter and PD), passive, or "
+                        "another of sea_pin's laws (default: the experiment file's, else paper)")
+    p.add_argument("--passive", action="store_true",
+                   help="plant alone, tau_m = 0, from rest (same as --law passive)")
     p.add_argument(
         "--initial-q",
         type=floats("--initial-q"),
@@ -109,34 +118,47 @@ def _num(x: float | None, spec: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``sea-pin simulate``: one run, written to ``--out``."""
+    """``sea-pin simulate``: one run, written to ``--out`` (atomically: all files or none)."""
     exp = build_experiment(args)
-    robot = exp.load_robot()
-    # Record everything the run uses, so the written experiment file alone reproduces it.
-    pin_params = {
-        k: getattr(robot.params, k).tolist()
-        for k in ("stiffness", "damping", "motor_inertia", "kp", "kd", "q_star")
-    }
-    exp = exp.replace(sea={**pin_params, "rate_hz": robot.params.rate_hz})
-    if not exp.passive:
-        exp = exp.replace(schedule=exp.resolved_schedule())
-    result = run_experiment(exp)
-    out = result.save(args.out)
-    exp.to_toml(out / "experiment.toml")
-    s = result.summary
+    out = Path(args.out).expanduser().resolve()
+    page = None if args.html is None else Path(args.html).expanduser().resolve()
+    with output_folder(args.out, "simulate", "summary.json", OUTPUTS) as tmp:
+        result = run_experiment(exp)
+        result.save(tmp)
+        # the experiment as it ran (robot reference, SEA parameters, schedule, seed, substeps)
+        Experiment.from_mapping(result.parameters["experiment"]).to_toml(tmp / "experiment.toml")
+        _report(result.summary, exp.passive)
+        if page is not None:
+            from ..views.meshcat import export_result_html
+
+            # inside the folder until it is complete, so a failed export leaves nothing
+            export_result_html(result, exp.load_robot(), tmp / page.name)
+    if page is not None:
+        if page.parent != out:
+            shutil.move(out / page.name, page)
+        print(f"animation: {args.html}")
+    given = Path(args.out)
+    print(f"wrote {given / 'trajectory.npz'}, {given / 'summary.json'}, {given / 'experiment.toml'}")
+    return 0
+
+
+def _report(s: dict[str, Any], passive: bool) -> None:
+    """Print the run's numbers, status and exceeded limits."""
     print(
-        f"robot {s['robot']}: lambda0 = {_num(s['lambda0'], '.6g')} 1/s^2, f0 = {_num(s['f0_hz'], '.4g')} Hz, "
-        f"motor-loop margin = {_num(s['motor_loop_margin'], '.3g')}"
+        f"robot {s['robot']}: lambda0 = {_num(s['lambda0'], '.6g')} 1/s^2, "
+        f"f0 = {_num(s['f0_hz'], '.4g')} Hz, motor-loop margin = {_num(s['motor_loop_margin'], '.3g')}"
     )
-    if not exp.passive:
+    if not passive:
         print(
             f"alpha = {_num(s['alpha'], '.4f')}, beta = {_num(s['beta'], '.4f')}, eigenvalue variation = "
             f"{_num(s['eigenvalue_variation'], '.2%')}, max |q - q_d| = "
             f"{_num(s['max_link_tracking_error'], '.3g')} rad, max |theta - theta_d| = "
-            f"{_num(s['max_motor_tracking_error'], '.3g')} rad, motor energy = {_num(s['motor_energy'], '.4g')} J"
+            f"{_num(s['max_motor_tracking_error'], '.3g')} rad, "
+            f"motor energy = {_num(s['motor_energy'], '.4g')} J"
         )
     else:
-        print(f"passive run: energy {_num(s['energy_initial'], '.6g')} J -> {_num(s['energy_final'], '.6g')} J")
+        print(f"passive run: energy {_num(s['energy_initial'], '.6g')} J -> "
+              f"{_num(s['energy_final'], '.6g')} J")
     if s["status"] not in ("ok", "limit"):
         print(f"status {s['status']}: {s['reason']}")
     for name in s["limits"]["exceeded"]:
@@ -145,10 +167,3 @@ def run(args: argparse.Namespace) -> int:
             f"limit exceeded: {name} (max {np.round(lim['max'], 4).tolist()}, limit {lim['limit']}, "
             f"first at t = {lim['first_time']:.4g} s)"
         )
-    if args.html:
-        from ..views.meshcat import export_result_html
-
-        page = export_result_html(result, robot, args.html)
-        print(f"animation: {page}")
-    print(f"wrote {out / 'trajectory.npz'}, {out / 'summary.json'}, {out / 'experiment.toml'}")
-    return 0

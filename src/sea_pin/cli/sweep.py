@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from .._optional import import_optional
 from ..dynamics.schedule import DampingSchedule
 from ..errors import ParameterError
 from ..studies.experiment import Experiment
-from ..studies.sweep import balanced_batch_size, parse_grid, run_sweep
+from ..studies.sweep import balanced_batch_size, die_with_parent, parse_grid, run_sweep
 
 
 # ------------------------------------------------------------------------ CLI hooks
@@ -75,12 +76,16 @@ def run(args: argparse.Namespace) -> int:
     base = experiment_from_args(args)
     if args.workers is not None and args.scheduler is not None:
         raise ParameterError("give either --workers N or --scheduler ADDRESS, not both")
+    if not np.isfinite(args.checkpoint_every) or args.checkpoint_every <= 0:
+        raise ParameterError(f"--checkpoint-every={args.checkpoint_every!r} must be a positive number of "
+                             "seconds")
     executor: Any = None
     client: Any = None
     if args.workers is not None:
         if args.workers < 1:
             raise ParameterError(f"--workers={args.workers}: expected a positive integer")
-        executor = cf.ProcessPoolExecutor(args.workers)
+        # the workers end with this process, even when it is killed outright
+        executor = cf.ProcessPoolExecutor(args.workers, initializer=die_with_parent, initargs=(os.getpid(),))
     elif args.scheduler is not None:
         distributed = import_optional("dask.distributed", "dask", feature="sweep --scheduler")
         client = distributed.Client(args.scheduler)
@@ -90,10 +95,8 @@ def run(args: argparse.Namespace) -> int:
         batch_size = 256 if args.workers is None else balanced_batch_size(k1.size * k2.size,
                                                                           args.workers)
     try:
-        if not np.isfinite(args.checkpoint_every) or args.checkpoint_every <= 0:
-            raise ParameterError(f"--checkpoint-every={args.checkpoint_every!r} must be a positive number of seconds")
-        result = run_sweep(base, k1, k2, joints=[j.strip() for j in args.joints.split(",")], executor=executor,
-                           out_dir=args.out, resume=args.resume, batch_size=batch_size,
+        result = run_sweep(base, k1, k2, joints=[j.strip() for j in args.joints.split(",")],
+                           executor=executor, out_dir=args.out, resume=args.resume, batch_size=batch_size,
                            checkpoint_every=args.checkpoint_every)
     finally:
         if client is not None:

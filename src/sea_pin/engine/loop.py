@@ -16,17 +16,18 @@ sample after sample.
 
 from __future__ import annotations
 
+import contextlib
 import math
-import os
 import pickle
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.plant import AffineRK4, diverged, divergence_error, spring_torque
@@ -50,6 +51,31 @@ HELD_H_OMEGA = 0.1
 #: Bytes kept per system, sample and joint by a run that keeps its time series (about 30
 #: arrays of plant, desired and law signals).
 KEPT_BYTES = 30 * 8
+
+#: Bytes per system, plant RK4 substep and joint that a chunk holds for every sample: the
+#: stage record (4 stages x 5n, in the plant and in the chunk) and the stage torques (2 per substep).
+STAGE_BYTES = (2 * 4 * 5 + 2) * 8
+#: Bytes per plant RK4 substep of the precomputed stage views of a batch of one (measured).
+VIEW_BYTES = 2600
+#: Largest memory of one chunk's stage arrays [bytes]: the default chunk is shortened to fit.
+CHUNK_BYTES = 128 * 1024**2
+
+#: Callbacks that every run of this process reports its progress to (:func:`observe_progress`).
+_OBSERVERS: list[Callable[[float], None]] = []
+
+
+@contextlib.contextmanager
+def observe_progress(callback: Callable[[float], None]) -> Iterator[None]:
+    """Within the block, every run of this process also reports its progress to ``callback``.
+
+    ``callback`` gets the simulated system-seconds of every chunk (as :func:`simulate`'s
+    ``progress``), whoever started the run: e.g. a progress bar over all the runs of a study.
+    """
+    _OBSERVERS.append(callback)
+    try:
+        yield
+    finally:
+        _OBSERVERS.remove(callback)
 
 
 def fastest_modes(robot: SeaRobot) -> tuple[float, float]:
@@ -99,11 +125,11 @@ class Checkpoint:
         return state if state.get("key") == self.key else None
 
     def save(self, state: dict[str, Any]) -> None:
-        """Write ``state`` atomically."""
-        tmp = self.path.with_name(f".{self.path.name}.tmp")
-        with tmp.open("wb") as fh:
-            pickle.dump({**state, "key": self.key}, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, self.path)
+        """Write ``state`` atomically (a private temporary name: two writers cannot mix their bytes)."""
+        atomic_write(
+            self.path,
+            lambda fh: pickle.dump({**state, "key": self.key}, fh, protocol=pickle.HIGHEST_PROTOCOL),
+        )
 
 
 def _robots(robots: SeaRobot | Sequence[SeaRobot], name: str) -> tuple[SeaRobot, ...]:
@@ -165,6 +191,11 @@ def make_systems(
         f"the plant of {nb} run(s) x {steps + 1} samples x {substeps} RK4 substeps",
         float(nb) * steps * substeps,
         "shorten the run, coarsen the grid, or lower the stiffness / give fewer --substeps",
+    )
+    check_memory(
+        f"one sample of {nb} run(s) at {substeps} RK4 substeps (the plant's stage record)",
+        float(substeps) * (nb * n * STAGE_BYTES + (VIEW_BYTES if nb == 1 else 0)),
+        "lower the stiffness or give fewer --substeps",
     )
     if keep:
         check_memory(
@@ -257,6 +288,7 @@ class Engine:
         self.n, self.nb = n, nb
         if chunk is None:
             chunk = int(np.clip(CHUNK_SYSTEM_SAMPLES // nb, 8, 1000))
+            chunk = max(1, min(chunk, CHUNK_BYTES // (nb * systems.substeps * n * STAGE_BYTES)))
         if int(chunk) != chunk or chunk < 1:
             raise ParameterError(f"chunk={chunk!r} must be a positive integer")
         self.chunk = int(chunk)
@@ -326,6 +358,12 @@ class Engine:
         plant_errors: dict[int, SeaPinError] = {}
         kept: list[tuple[FloatArray, FloatArray]] = []
         k_start = 0
+        observers = [*_OBSERVERS, *([] if progress is None else [progress])]
+
+        def report(system_seconds: float) -> None:
+            for callback in observers:
+                callback(system_seconds)
+
         saved = checkpoint.load() if checkpoint is not None else None
         if saved is not None:
             k_start, x, alive = saved["k"], saved["x"], saved["alive"]
@@ -334,15 +372,13 @@ class Engine:
             self.acc.load_state_dict(saved["acc"])
             self.energy.load_state_dict(saved["energy"])
             self.x0 = saved["x0"]
-            if progress is not None:
-                progress(k_start * dt * nb)
+            report(min(k_start, T - 1) * dt * nb)
         last_save = time.monotonic()
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for k0 in range(k_start, T, self.chunk):
                 k1 = min(k0 + self.chunk, T)
                 x = self._chunk(k0, k1, x, alive, plant_errors, kept)
-                if progress is not None:
-                    progress((min(k1, T - 1) - k0) * dt * nb)
+                report((min(k1, T - 1) - k0) * dt * nb)
                 if checkpoint is not None and k1 < T and time.monotonic() - last_save >= checkpoint.every:
                     checkpoint.save(
                         {

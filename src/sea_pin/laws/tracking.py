@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import FloatArray
+from ..engine.budget import check_work
 from ..errors import ConfigurationError
 from .base import Command, Controller, PlantState, Reference, Systems
 from .generator import LinkChunk
@@ -40,6 +41,11 @@ SIGNALS = (
     "trigger_amplitude",
     "phase_index",
 )
+
+#: Largest number of system-substeps (samples x substeps x systems) of desired motion generated
+#: in one block: its RK4-stage arrays take ~50 float64 per system-substep and joint, so a block
+#: stays within ~13 MiB per joint however fine the filter's substeps (h K/D <= 0.5) are.
+GENERATE_BLOCK = 1 << 15
 
 
 @dataclass(frozen=True)
@@ -119,6 +125,13 @@ class FilteredTracking(Controller):
             )
         self._filter_m = ms.pop()
         self.m = self.motion_substeps(systems)
+        check_work(
+            f"the desired motion and motor filter of {systems.nb} run(s) x {systems.steps + 1} samples x "
+            f"{self.m} RK4 substeps (h K/D <= 0.5 with K = {systems.models[0].params.stiffness.tolist()} "
+            f"Nm/rad, D = {systems.models[0].params.damping.tolist()} Nms/rad)",
+            float(systems.nb) * systems.steps * self.m,
+            "raise the spring damping D or lower the stiffness K, shorten the run, or coarsen the grid",
+        )
         self.omega0 = np.sqrt(np.where(np.isfinite(systems.lambda0), systems.lambda0, 1.0))
         self._kp, self._kd, self._B = systems.kp, systems.kd, systems.B
         first = self.motion_start()
@@ -163,10 +176,13 @@ class FilteredTracking(Controller):
         return rows
 
     def _generate(self, upto: int) -> None:
-        """Desired signals up to sample ``upto`` (inclusive)."""
+        """Desired signals up to sample ``upto`` (inclusive), in blocks of :data:`GENERATE_BLOCK`."""
+        block = max(1, GENERATE_BLOCK // (self.m * self.systems.nb))
+        while self.generated < upto:
+            self._generate_block(min(upto, self.generated + block))
+
+    def _generate_block(self, upto: int) -> None:
         G = upto - self.generated
-        if G <= 0:
-            return
         chunk = self.motion(self.generated, G)
         for b, exc in self.motion_failures().items():
             self.failures.setdefault(b, exc)

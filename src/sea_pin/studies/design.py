@@ -21,13 +21,14 @@ Three answers to "which springs should this robot have?":
 :func:`mode_excitation_schedule` builds the per-mode damping schedule (eq. 12) that excites a
 single intrinsic mode of an n-joint arm while damping the others.
 
-The module also provides the ``sea-pin design`` subcommand (:func:`add_arguments`, :func:`run`).
+``sea-pin design`` (:mod:`sea_pin.cli.design`) is the command-line front end.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +40,8 @@ from .._validation import FloatArray, as_vector, frozen
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule, Phase
 from ..dynamics.shaping import intrinsic_modes, shape_robot
+from ..engine.budget import check_work, samples
+from ..engine.loop import auto_substeps
 from ..errors import ConfigurationError, DivergenceError, ParameterError, RobotModelError
 from ..laws.generator import Seed
 from .experiment import Experiment, run_experiment
@@ -352,6 +355,7 @@ def optimise_stiffness(
     budget: int = 30,
     robot: SeaRobot | None = None,
     xatol: float = 1e-3,
+    progress: Callable[[int, int], None] | None = None,
 ) -> DesignResult:
     """Stiffness vector maximising the motion embodiment alpha (eq. 24) of ``experiment``.
 
@@ -374,10 +378,12 @@ def optimise_stiffness(
         budget: Maximum number of runs in total (grid included).
         robot: Base robot (default ``experiment.load_robot()``).
         xatol: Nelder-Mead tolerance in scaled coordinates [-].
+        progress: Called as ``progress(runs, budget)`` after every closed-loop run.
 
     Raises:
         ParameterError: Bad bounds, grid or budget.
-        ConfigurationError: If no grid run is admissible.
+        ConfigurationError: If no grid run is admissible, or ``budget`` runs of the
+            experiment exceed the work limit (:func:`~sea_pin.engine.budget.check_work`).
     """
     base = robot if robot is not None else experiment.load_robot()
     n = base.n
@@ -390,6 +396,12 @@ def optimise_stiffness(
             f"budget={budget!r} runs cannot cover the {grid_points}^{n} = {n_grid} grid; "
             f"give budget >= {n_grid} or fewer grid_points"
         )
+    steps = samples(experiment.duration, base.params.dt)
+    # the stiffest corner of the bounds needs the most plant substeps
+    substeps = experiment.substeps or auto_substeps(base.with_stiffness(b[:, 1]))
+    check_work(f"{budget} design runs of {steps + 1} samples x {substeps:.3g} RK4 substeps",
+               float(budget) * steps * substeps,
+               "give a smaller --budget, shorter runs or lower stiffness bounds")
     lo, span = b[:, 0], b[:, 1] - b[:, 0]
     cache: dict[tuple[float, ...], Evaluation] = {}
     history: list[Evaluation] = []
@@ -402,6 +414,8 @@ def optimise_stiffness(
                 raise _BudgetExhausted
             cache[key] = evaluate_stiffness(experiment, key, base, stage)
             history.append(cache[key])
+            if progress is not None:
+                progress(len(history), int(budget))
         return cache[key]
 
     if grid_points == 1:

@@ -30,6 +30,7 @@ so the written experiment file alone reproduces the run.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import os
@@ -39,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .._io import atomic_write_text
 from .._validation import as_vector
 from ..dynamics.model import SeaRobot
 from ..dynamics.robots import BUNDLED_ROBOTS, load_robot, read_toml
@@ -86,8 +88,10 @@ DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15, "ur5": 0.1, "panda": 0.
 LOCKSTEP_ROBOTS = ("paper-sim", "paper-hw")
 
 def available_laws() -> tuple[str, ...]:
-    """Laws an experiment may name: "paper", "passive" and every module of :mod:`sea_pin.laws`
-    with a ``from_experiment(experiment)`` function (e.g. "nnm", "threshold").
+    """Laws an experiment may name: "paper", "passive" and the laws of :mod:`sea_pin.laws`.
+
+    A law is a module of :mod:`sea_pin.laws` with a ``from_experiment(experiment)`` function
+    (e.g. "nnm", "threshold").
     """
     import importlib
     import pkgutil
@@ -163,7 +167,8 @@ class Experiment:
         if err is not None:
             raise err
         if not isinstance(self.robot, str | SeaRobot | Path):
-            raise ConfigurationError(f"robot={self.robot!r}: expected a bundled name, a file path or a SeaRobot")
+            raise ConfigurationError(
+                f"robot={self.robot!r}: expected a bundled name, a file path or a SeaRobot")
         if isinstance(self.robot, Path):
             object.__setattr__(self, "robot", str(self.robot))
         if not isinstance(self.duration, int | float) or not np.isfinite(self.duration) or self.duration <= 0:
@@ -179,7 +184,8 @@ class Experiment:
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
                 raise ConfigurationError(f"law={self.law!r}{hint}: expected one of {list(laws)}")
         if self.law_options and self.law in ("paper", "passive"):
-            raise ConfigurationError(f"law_options {sorted(self.law_options)} are not used by the {self.law} law")
+            raise ConfigurationError(
+                f"law_options {sorted(self.law_options)} are not used by the {self.law} law")
         if self.passive and self.law != "passive":
             object.__setattr__(self, "law", "passive")
         object.__setattr__(self, "passive", self.law == "passive")
@@ -188,7 +194,8 @@ class Experiment:
         ):
             raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
         if (self.initial_q is not None or self.initial_theta is not None) and not self.passive:
-            raise ConfigurationError("initial_q / initial_theta only apply to passive runs; set law = \"passive\"")
+            raise ConfigurationError(
+                "initial_q / initial_theta only apply to passive runs; set law = \"passive\"")
 
     # ------------------------------------------------------------------ files
     @classmethod
@@ -238,7 +245,13 @@ class Experiment:
         return str(Path(self.robot).resolve())
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain representation (what ``summary.json`` records and ``to_toml`` writes)."""
+        """Plain representation (what ``summary.json`` records and ``to_toml`` writes).
+
+        An experiment on a :class:`SeaRobot` object is written as :meth:`recorded`: the robot's
+        reference and its SEA parameters, so that the file describes the robot that runs.
+        """
+        if isinstance(self.robot, SeaRobot):
+            return self.recorded().to_dict()
         out: dict[str, Any] = {
             "robot": self.robot_reference(),
             "law": self.law,
@@ -247,10 +260,7 @@ class Experiment:
             "mode": self.mode,
             "feedforward": self.feedforward,
             "seed": self.resolved_seed().to_dict(),
-            "sea": {
-                k: (list(np.atleast_1d(v).astype(float)) if k != "rate_hz" else float(v))
-                for k, v in self.sea.items()
-            },
+            "sea": {k: _plain_sea(k, v) for k, v in self.sea.items()},
         }
         if isinstance(out["seed"]["direction"], int):
             out["seed"]["direction"] = f"mode{out['seed']['direction'] + 1}"
@@ -266,15 +276,49 @@ class Experiment:
         return out
 
     def to_toml(self, path: str | Path) -> None:
-        """Write an experiment file that reproduces this experiment (robot path relative to it)."""
+        """Write an experiment file that reproduces this experiment, atomically.
+
+        A robot file is written relative to the experiment file (:meth:`from_toml` reads it
+        so), or absolute when the two are on different drives.
+        """
         import tomli_w
 
         path = Path(path)
         data = self.to_dict()
         robot = data["robot"]
         if robot not in BUNDLED_ROBOTS and Path(robot).is_absolute():
-            data["robot"] = os.path.relpath(robot, path.resolve().parent)
-        path.write_text(tomli_w.dumps(data))
+            with contextlib.suppress(ValueError):  # no relative path across Windows drives
+                data["robot"] = os.path.relpath(robot, path.resolve().parent)
+        atomic_write_text(path, tomli_w.dumps(data))
+
+    def recorded(self, robot: SeaRobot | None = None, substeps: int | None = None) -> Experiment:
+        """This experiment as it runs on ``robot``, complete enough to replay it anywhere.
+
+        The robot becomes its reference (:meth:`robot_reference`: a bundled name or an absolute
+        path), ``sea`` every SEA parameter of :data:`OVERRIDABLE` of the robot that runs (``kd``
+        as "critical" when it is; a deflection or torque limit only when finite, as JSON has no
+        infinity: the robot file's then applies), and the schedule, seed and substeps their
+        resolved values.
+
+        Args:
+            robot: The robot that runs (default :meth:`load_robot`).
+            substeps: The plant's RK4 substeps per sample (default this experiment's).
+        """
+        robot = self.load_robot() if robot is None else robot
+        p = robot.params
+        sea: dict[str, Any] = {}
+        for key in OVERRIDABLE:
+            value = getattr(p, key)
+            if key == "rate_hz":
+                sea[key] = float(value)
+            elif key == "kd" and p.kd_is_critical:
+                sea[key] = "critical"
+            elif key not in ("deflection_limit", "torque_limit") or np.all(np.isfinite(value)):
+                sea[key] = np.asarray(value, float).tolist()
+        return dataclasses.replace(
+            self, robot=self.robot_reference(), sea=sea, seed=self.resolved_seed(),
+            schedule=None if self.passive else self.resolved_schedule(),
+            substeps=self.substeps if substeps is None else substeps)
 
     def replace(self, **changes: Any) -> Experiment:
         """Copy with fields changed; ``sea`` entries are merged into the existing overrides."""
@@ -328,6 +372,13 @@ class Experiment:
         return law
 
 
+def _plain_sea(key: str, value: Any) -> Any:
+    """An ``[sea]`` override as plain TOML/JSON: "critical" kd as is, rate_hz a float, else a list."""
+    if isinstance(value, str):
+        return value
+    return float(value) if key == "rate_hz" else np.atleast_1d(value).astype(float).tolist()
+
+
 def parameters_block(robot: SeaRobot, experiment: Experiment, integrator: dict[str, Any]) -> dict[str, Any]:
     """Everything a run used, for ``summary.json``."""
     return {
@@ -348,13 +399,16 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
 
     Args:
         experiment: What to run (default: the paper's excite-sustain-stop on paper-sim).
-        robot: Run on this robot (as given: its own SEA parameters) instead of loading
-            ``experiment.robot``; the record then describes this robot.
+        robot: Run on this robot (as given: its own SEA parameters; the experiment's ``sea``
+            overrides are not applied to it) instead of loading ``experiment.robot``.
         raise_on_failure: Raise the error of a run that diverged or failed instead of
             returning its record.
 
     Returns:
-        The result; nothing is written to disk.
+        The result; nothing is written to disk. ``parameters["experiment"]`` is the
+        experiment as it ran (:meth:`Experiment.recorded`): the robot's name or absolute
+        file path with its actual SEA parameters, the resolved schedule, seed and substeps,
+        so ``Experiment.from_mapping`` of it replays the run from any working directory.
 
     Raises:
         DivergenceError: At the step where the plant or the generator blows up.
@@ -362,7 +416,7 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     """
     experiment = experiment or Experiment()
     if robot is not None:
-        experiment = experiment.replace(robot=robot)
+        experiment = dataclasses.replace(experiment, robot=robot, sea={})
     robot = experiment.load_robot()
     substeps = experiment.substeps
     if substeps is None:
@@ -379,7 +433,7 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     integrator: dict[str, Any] = {"method": "rk4", "dt": dt, "substeps": systems.substeps,
                                   "h": dt / systems.substeps, "controller": "zero-order hold",
                                   "feedforward": experiment.feedforward, **result.info}
-    changes: dict[str, Any] = {"parameters": parameters_block(robot, experiment, integrator)}
+    changes: dict[str, Any] = {"parameters": parameters_block(robot, experiment.recorded(robot), integrator)}
     if isinstance(law, Passive) and result.trajectory is not None:
         # a constant held torque is conservative with potential -tau . theta
         th = result.trajectory.theta

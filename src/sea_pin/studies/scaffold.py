@@ -42,6 +42,7 @@ import pinocchio as pin
 import scipy.linalg
 import scipy.optimize
 
+from .._io import atomic_write_text
 from .._validation import FloatArray, did_you_mean, frozen
 from ..dynamics import schema
 from ..dynamics.model import REVOLUTE_JOINTS, SeaRobot, urdf_joint_range
@@ -269,7 +270,7 @@ def write_parameter_file(robot: str | Path, out: str | Path, **options: Any) -> 
         raise RobotFileError(f"'{out}' exists already; choose another --out or remove it first")
     scaffold = scaffold_parameters(robot, **options)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(scaffold.to_toml(out))
+    atomic_write_text(out, scaffold.to_toml(out))
     try:
         load_robot(out)
     except Exception:

@@ -19,10 +19,12 @@ import concurrent.futures as cf
 import hashlib
 import io
 import json
-import multiprocessing
+import multiprocessing.managers
 import os
 import queue
 import sys
+import threading
+import time
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -125,7 +127,8 @@ def resolve_joints(robot: SeaRobot, joints: Sequence[int | str]) -> tuple[int, .
     for j in joints:
         if isinstance(j, str) and not j.lstrip("-").isdigit():
             if j not in robot.joint_names:
-                raise ParameterError(f"joint {j!r} is not a joint of '{robot.name}'; joints: {robot.joint_names}")
+                raise ParameterError(
+                    f"joint {j!r} is not a joint of '{robot.name}'; joints: {robot.joint_names}")
             out.append(robot.joint_names.index(j))
         else:
             i = int(j)
@@ -180,7 +183,11 @@ def run_points(base: Experiment, stiffness_list: ArrayLike, *, keep_trajectories
         stiffness_list: One stiffness vector [Nm/rad] per row.
         keep_trajectories: Keep each point's time series.
         num_threads: Pinocchio threads.
-        checkpoint: Checkpoint file stem (one file per group), or ``None``.
+        checkpoint: Checkpoint file stem, or ``None``. Each group saves its engine state to
+            ``STEM_m<substeps>.pkl`` while it runs and its results to ``STEM_m<substeps>.done.pkl``
+            when it ends, so a call with the same stem after a kill resumes where it stopped.
+            The files are left for the caller to remove once the results are safe
+            (:func:`remove_checkpoints`; :func:`run_sweep` does after writing the points).
         checkpoint_every: Least time between checkpoints [s].
         progress: Called with simulated system-seconds after every chunk.
 
@@ -206,21 +213,51 @@ def run_points(base: Experiment, stiffness_list: ArrayLike, *, keep_trajectories
         groups.setdefault(filter_substeps(rb.params.stiffness, rb.params.damping, dt), []).append((b, rb))
     for m, members in sorted(groups.items()):
         robots = [rb for _, rb in members]
-        check_work(f"the motor filter of {len(robots)} point(s) x {samples(base.duration, dt)} samples x {m} "
-                   "substeps (h K/D <= 0.5)", float(len(robots)) * samples(base.duration, dt) * m,
-                   "shorten the run or coarsen the grid")
-        systems = make_systems(robots, base.duration, substeps=base.substeps, mode=base.mode,
-                               lambda0=base.lambda0, keep=keep_trajectories, threads=num_threads)
-        ckpt = None
+        ckpt = done = None
         if checkpoint is not None:
-            key = hashlib.sha256(json.dumps([base.to_dict(), ks[[b for b, _ in members]].tolist()]).encode())
-            ckpt = Checkpoint(checkpoint.with_name(f"{checkpoint.name}_m{m}.pkl"), checkpoint_every, key.hexdigest())
-        out = Engine(systems, base.make_law(), threads=num_threads).run(checkpoint=ckpt, progress=progress)
+            key = hashlib.sha256(json.dumps([base.to_dict(), keep_trajectories,
+                                             ks[[b for b, _ in members]].tolist()]).encode()).hexdigest()
+            ckpt = Checkpoint(checkpoint.with_name(f"{checkpoint.name}_m{m}.pkl"), checkpoint_every, key)
+            done = Checkpoint(checkpoint.with_name(f"{checkpoint.name}_m{m}.done.pkl"), key=key)
+        finished = None if done is None else done.load()
+        if finished is not None:
+            out = finished["results"]
+            if progress is not None:
+                progress(samples(base.duration, dt) * dt * len(robots))
+        else:
+            systems = make_systems(robots, base.duration, substeps=base.substeps, mode=base.mode,
+                                   lambda0=base.lambda0, keep=keep_trajectories, threads=num_threads)
+            engine = Engine(systems, base.make_law(), threads=num_threads)
+            out = engine.run(checkpoint=ckpt, progress=progress)
+            if done is not None and ckpt is not None:
+                done.save({"results": out})  # before the engine state goes: a kill loses nothing
+                ckpt.path.unlink(missing_ok=True)
         for (b, _), res in zip(members, out, strict=True):
             results[b] = res
-        if ckpt is not None and ckpt.path.exists():
-            ckpt.path.unlink()
     return results  # type: ignore[return-value]
+
+
+def remove_checkpoints(checkpoint: Path) -> None:
+    """Remove the checkpoint and result files of :func:`run_points` with the stem ``checkpoint``."""
+    for path in checkpoint.parent.glob(f"{checkpoint.name}_m*.pkl"):
+        path.unlink(missing_ok=True)
+
+
+def die_with_parent(parent: int, interval: float = 0.2) -> None:
+    """Executor initializer: end this worker process soon after the process ``parent`` ends.
+
+    A worker of a process pool outlives a parent killed outright (SIGKILL, the OOM killer):
+    it keeps its CPU and may keep writing checkpoints while a resumed sweep runs. A daemon
+    thread polls the parent's id every ``interval`` seconds and exits the process once it
+    has changed. Use as ``ProcessPoolExecutor(N, initializer=die_with_parent,
+    initargs=(os.getpid(),))``; :func:`run_sweep` starts its progress queue's manager so.
+    """
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="sea-pin-parent-watch", daemon=True).start()
 
 
 def failed_result(robot: SeaRobot, stiffness: FloatArray, exc: SeaPinError) -> RunResult:
@@ -434,10 +471,15 @@ def _point_path(points: Path, i: int, j: int) -> Path:
     return points / f"point_{i:04d}_{j:04d}.json"
 
 
-def _prepare_out_dir(out_dir: Path, manifest: dict[str, Any], resume: bool) -> dict[tuple[int, int], RunResult]:
+def _prepare_out_dir(out_dir: Path, manifest: dict[str, Any],
+                     resume: bool) -> dict[tuple[int, int], RunResult]:
     points = out_dir / "points"
     mpath = out_dir / "sweep.json"
     done: dict[tuple[int, int], RunResult] = {}
+    if not mpath.exists() and out_dir.is_dir() and any(out_dir.iterdir()):
+        raise ConfigurationError(
+            f"{out_dir} is a folder of other files (no sweep.json of an earlier sweep); choose a new or "
+            "empty --out, or remove it")
     if mpath.exists():
         old = json.loads(mpath.read_text())
         if old != json.loads(json.dumps(manifest)):
@@ -473,8 +515,8 @@ class _Progress:
         if enabled and self.callback is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, unit="s", unit_scale=True, desc="sweep (simulated time)",
-                            file=sys.stderr)
+            self.bar = tqdm(total=total, initial=initial, unit="s", unit_scale=True,
+                            desc="sweep (simulated time)", file=sys.stderr)
 
     def __call__(self, amount: float) -> None:
         self.done += amount
@@ -549,14 +591,18 @@ def run_sweep(
     js = resolve_joints(robot, joints)
     npts = k1a.size * k2a.size
     steps = samples(base.duration, robot.params.dt)
-    check_work(f"a {k1a.size} x {k2a.size} sweep of {base.duration:g} s runs ({npts} points x {steps} samples)",
+    check_work(f"a {k1a.size} x {k2a.size} sweep of {base.duration:g} s runs "
+               f"({npts} points x {steps} samples)",
                float(npts) * steps, "coarsen the grid or shorten the runs")
     grid = [(i, j) for i in range(k1a.size) for j in range(k2a.size)]
     all_k = stiffness_vectors(robot, js, np.array([[k1a[i], k2a[j]] for i, j in grid]))
     substeps = grid_substeps(base, all_k) if base.substeps is None else int(base.substeps)
     base = base.replace(substeps=substeps)
-    check_work(f"a {k1a.size} x {k2a.size} sweep at {substeps} plant substeps", float(npts) * steps * substeps,
-               "coarsen the grid, shorten the runs or lower the stiffness")
+    check_work(f"a {k1a.size} x {k2a.size} sweep at {substeps} plant substeps",
+               float(npts) * steps * substeps, "coarsen the grid, shorten the runs or lower the stiffness")
+    filter_work = sum(float(filter_substeps(k, robot.params.damping, robot.params.dt)) for k in all_k) * steps
+    check_work(f"the motor filters of a {k1a.size} x {k2a.size} sweep (h K/D <= 0.5)", filter_work,
+               "raise the spring damping, lower the stiffness range, coarsen the grid or shorten the runs")
     points_dir = ckpt_dir = None
     done: dict[tuple[int, int], RunResult] = {}
     if out_dir is not None:
@@ -579,6 +625,9 @@ def run_sweep(
                                   allow_nan=False)
                 atomic_write_text(_point_path(points_dir, i, j), text)
             results[p] = rec if keep_trajectories else rec.without_trajectory()
+        stem = checkpoint(sh)
+        if stem is not None:  # the points are on disk: the shard's state is no longer needed
+            remove_checkpoints(stem)
 
     try:
         if executor is None:
@@ -587,10 +636,14 @@ def run_sweep(
                                       num_threads=num_threads, checkpoint=checkpoint(sh),
                                       checkpoint_every=checkpoint_every, progress=bar))
         else:
-            manager = multiprocessing.Manager() if isinstance(executor, cf.ProcessPoolExecutor) else None
+            manager = None
+            if isinstance(executor, cf.ProcessPoolExecutor):
+                manager = multiprocessing.managers.SyncManager()
+                manager.start(die_with_parent, (os.getpid(),))
             report = manager.Queue() if manager is not None else None
             futures = {executor.submit(_run_shard, base, all_k[sh], keep_trajectories, num_threads,
-                                       checkpoint(sh), checkpoint_every, report): n for n, sh in enumerate(todo)}
+                                       checkpoint(sh), checkpoint_every, report): n
+                       for n, sh in enumerate(todo)}
             pending = set(futures)
             try:
                 while pending:
@@ -637,8 +690,10 @@ __all__ = [
     "SweepResult",
     "balanced_batch_size",
     "check_sweep_experiment",
+    "die_with_parent",
     "grid_substeps",
     "parse_grid",
+    "remove_checkpoints",
     "run_points",
     "run_sweep",
 ]

@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
+from .._io import atomic_write
 from ..errors import ConfigurationError, DimensionError
 
 if TYPE_CHECKING:
@@ -67,11 +68,11 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
         dpi: Resolution [dots per inch].
 
     Returns:
-        The path written.
+        The path written (atomically: a failure leaves no half-written file).
     """
     path = Path(path)
-    fig.savefig(path, dpi=dpi)
-    return path
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    return atomic_write(path, lambda f: fig.savefig(f, dpi=dpi, format=fmt))
 
 
 def _finish_time_axes(axes: Any, result: RunResult) -> None:
