@@ -124,11 +124,12 @@ def test_a_rerun_replaces_its_own_output_but_no_other_folder(project, tmp_path, 
 
 
 def test_a_run_ending_before_its_window_is_incomplete_with_null_metrics(tmp_path, home):
-    proc = sea_pin("simulate", "--robot", "paper-hw", "--amplitude", "0.1", "--duration", "0.2", "--out", "run",
-                   cwd=tmp_path, home=home)
+    proc = sea_pin("simulate", "--robot", "paper-hw", "--amplitude", "0.1", "--duration", "0.2",
+                   "--out", "run", cwd=tmp_path, home=home)
     assert "status incomplete: the run ended at t=0.2 s in phase 'excite'" in proc.stdout
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert s["status"] == "incomplete" and "desired amplitude 0.000643 rad of the 0.1 rad target" in s["reason"]
+    assert s["status"] == "incomplete"
+    assert "desired amplitude 0.000643 rad of the 0.1 rad target" in s["reason"]
     for key in ("alpha", "beta", "eigenvalue_variation", "max_link_tracking_error", "motor_energy", "energy"):
         assert s[key] is None, key
 
@@ -170,8 +171,9 @@ def test_nnm(tmp_path, home):
     proc = sea_pin("nnm", "--robot", "paper-hw", "--points", "3", "--max-energy", "0.05", "--out", "nnm",
                    "--html", "nnm/family.html", cwd=tmp_path, home=home)
     assert "stop: energy reached" in proc.stdout
-    assert {p.name for p in (tmp_path / "nnm").iterdir()} == {
-        "backbone.npz", "orbits.npz", "summary.json", "backbone.png", "generator.png", "orbits.png", "family.html"}
+    assert {p.name for p in (tmp_path / "nnm").iterdir()} == {"backbone.npz", "orbits.npz", "summary.json",
+                                                              "backbone.png", "generator.png", "orbits.png",
+                                                              "family.html"}
 
 
 def test_init_params_then_modes(tmp_path, home):

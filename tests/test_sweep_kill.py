@@ -103,5 +103,6 @@ def test_a_sweep_killed_at_70_percent_resumes_to_the_same_bits_in_less_than_half
     assert (killed / "sweep.npz").read_bytes() == (tmp_path / "whole" / "sweep.npz").read_bytes()
     assert sorted((killed / "checkpoints").iterdir()) == []  # finished shards leave no state behind
     print(f"uninterrupted {cpu_whole:.1f} CPU-s ({wall_whole:.1f} s), killed after {wall_killed:.1f} s, "
-          f"resumed {cpu_resumed:.1f} CPU-s ({wall_resumed:.1f} s): {cpu_resumed / cpu_whole:.2f} of the time")
+          f"resumed {cpu_resumed:.1f} CPU-s ({wall_resumed:.1f} s): {cpu_resumed / cpu_whole:.2f} of the "
+          "time")
     assert cpu_resumed < RESUMED_SHARE * cpu_whole

@@ -1,8 +1,10 @@
-"""The single place where user-supplied arrays are converted and checked."""
+"""The single place where user-supplied arrays and numbers are converted and checked."""
 
 from __future__ import annotations
 
 import difflib
+import math
+import numbers
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -70,6 +72,26 @@ def as_positive_vector(
     return arr
 
 
+def as_scalar(value: object, name: str, *, positive: bool = False, integer: bool = False,
+              error: type[SeaPinError] = ParameterError) -> float:
+    """Return ``value`` as a finite float (an int when ``integer``), after checking its type.
+
+    Booleans and strings are refused: an experiment file's ``true`` or ``"5"`` is not a number.
+
+    Raises:
+        ``error``: Naming the value and the kind of number expected.
+    """
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    try:
+        x = float(value) if ok else math.nan  # type: ignore[arg-type]
+    except OverflowError:  # an int beyond the float range
+        x = math.inf
+    if not ok or not math.isfinite(x) or (positive and x <= 0) or (integer and x != int(x)):
+        kind = ("a positive " if positive else "a ") + ("integer" if integer else "finite number")
+        raise error(f"{name}={value!r}: expected {kind}")
+    return int(x) if integer else x
+
+
 def parse_float_list(text: str, name: str) -> list[float]:
     """Parse ``"1,2.5,3"`` into floats, with an error that names the flag."""
     try:
@@ -113,7 +135,7 @@ def reject_unknown(
     allowed = sorted(set(known))
     unknown = [k for k in keys if k not in allowed]
     if unknown:
-        each = "; ".join(f"'{k}'{did_you_mean(k, allowed)}" for k in unknown)
+        each = "; ".join(f"{k!r}{did_you_mean(k, allowed)}" for k in unknown)
         plural = "s" if len(unknown) > 1 else ""
         raise error(
             f"{where}: unknown {what}{plural} {each}. Known {what}s: {allowed}; fix the spelling or remove it"

@@ -109,11 +109,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(exc.code or 0) if not isinstance(exc.code, str) else 2
         return int(args.func(args))
     except SeaPinError as exc:  # the class knows its exit code: 3 for a divergence, else 2
-        print(f"sea-pin: error: {exc}", file=sys.stderr)
+        print(f"sea-pin: error: {_one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("sea-pin: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:
-        print(f"sea-pin: error: {exc}", file=sys.stderr)
+        print(f"sea-pin: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (a value echoed from a file may hold a line break)."""
+    return " ".join(str(exc).splitlines())

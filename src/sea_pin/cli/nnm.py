@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.nnm import HeldMotorSystem, linear_limit_energy, nnm_family
+from ..dynamics.nnm import HeldMotorSystem, NnmSettings, linear_limit_energy, nnm_family
 from ..dynamics.robots import load_robot
 from ..errors import ParameterError
 from ._common import floats, output_folder
@@ -48,6 +48,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``sea-pin nnm``: continue mode ``--mode`` and write the family's data, plots and page."""
+    steps = NnmSettings().max_steps
+    if args.points > steps + 1:  # every orbit after the first takes at least one continuation step
+        raise ParameterError(f"--points={args.points}: at most {steps + 1} orbits (one per continuation "
+                             f"step, NnmSettings.max_steps = {steps}); ask for fewer")
     robot = load_robot(args.robot)
     system = HeldMotorSystem.from_robot(robot, args.stiffness)
     max_energy = args.max_energy

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, as_scalar
 from ..errors import ConfigurationError
 from .rk4 import STAGE_TIMES, rk4_step
 
@@ -66,16 +66,18 @@ class Phase:
             )
         for key in ("duration", "periods", "until_amplitude", "max_duration"):
             value = getattr(self, key)
-            if value is not None and (not np.isfinite(value) or value <= 0):
-                raise ConfigurationError(f"phase '{self.name}': {key}={value!r} must be positive")
+            if value is not None:
+                value = as_scalar(value, f"phase '{self.name}': {key}", positive=True,
+                                  error=ConfigurationError)
+                object.__setattr__(self, key, value)
         xi = self.xi
-        if np.ndim(xi) == 0:
-            object.__setattr__(self, "xi", float(np.asarray(xi)))
-        else:
-            object.__setattr__(self, "xi", tuple(float(x) for x in np.atleast_1d(xi)))
+        values = list(xi) if isinstance(xi, list | tuple | np.ndarray) else [xi]
+        if not values or np.ndim(xi) > 1:
+            raise ConfigurationError(
+                f"phase '{self.name}': xi={xi!r}: expected a number, or a list of one per mode")
+        values = [as_scalar(x, f"phase '{self.name}': xi", error=ConfigurationError) for x in values]
+        object.__setattr__(self, "xi", values[0] if np.ndim(xi) == 0 else tuple(values))
         xis = np.atleast_1d(np.asarray(self.xi, float))
-        if not np.all(np.isfinite(xis)):
-            raise ConfigurationError(f"phase '{self.name}': xi={self.xi!r} must be finite")
         if self.until_amplitude is not None and np.all(xis == 0):
             raise ConfigurationError(
                 f"phase '{self.name}' has xi = 0 and an amplitude trigger: the amplitude never "
@@ -178,9 +180,15 @@ class DampingSchedule:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> DampingSchedule:
         """Build from an experiment file's ``[schedule]`` table (``[[schedule.phase]]`` list)."""
+        if not isinstance(data, Mapping):
+            raise ConfigurationError(f"schedule={data!r}: expected a [schedule] table of [[schedule.phase]]")
         phases = data.get("phase", [])
-        if not phases:
+        if not phases or not isinstance(phases, list) or not all(isinstance(p, Mapping) for p in phases):
             raise ConfigurationError("[schedule] needs at least one [[schedule.phase]] table")
+        extra = set(data) - {"phase", "transition"}
+        if extra:
+            raise ConfigurationError(
+                f"[schedule]: unknown keys {sorted(extra)}; known: ['phase', 'transition']")
         known = {"name", "xi", "duration", "periods", "until_amplitude", "max_duration"}
         built = []
         for i, p in enumerate(phases):
@@ -202,7 +210,10 @@ class DampingSchedule:
             transition = 0.0
         elif transition in (None, "quarter-period"):
             transition = None
-        return cls(tuple(built), None if transition is None else float(transition))
+        else:
+            name = '[schedule] transition ("quarter-period", "step" or a ramp time [s])'
+            transition = as_scalar(transition, name, error=ConfigurationError)
+        return cls(tuple(built), transition)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain representation (inverse of :meth:`from_mapping`)."""

@@ -95,11 +95,13 @@ def auto_substeps(robot: SeaRobot) -> float:
 
     ``max(ceil(dt w_free / 0.05), ceil(dt w_held / 0.1))`` with w_free, w_held from
     :func:`fastest_modes`. paper-sim: 4, paper-hw: 5. Returned as a float so that absurd
-    values (a stiffness of 1e30) can be reported rather than overflow.
+    values (a stiffness of 1e30, a controller rate of 1e-300 Hz: inf) can be reported rather
+    than overflow.
     """
     w_free, w_held = fastest_modes(robot)
     dt = robot.params.dt
-    return float(max(1, math.ceil(dt * w_free / PASSIVE_H_OMEGA), math.ceil(dt * w_held / HELD_H_OMEGA)))
+    ratios = (dt * w_free / PASSIVE_H_OMEGA, dt * w_held / HELD_H_OMEGA)
+    return float(max(1, *(math.ceil(r) if math.isfinite(r) else math.inf for r in ratios)))
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ import contextlib
 import dataclasses
 import difflib
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_text
-from .._validation import as_vector
+from .._validation import as_scalar, as_vector
 from ..dynamics.model import SeaRobot
 from ..dynamics.robots import BUNDLED_ROBOTS, load_robot, read_toml
 from ..dynamics.schedule import DampingSchedule
@@ -66,6 +67,9 @@ OVERRIDABLE = (
     "deflection_limit",
     "torque_limit",
 )
+
+#: ``[sea]`` limits that may be ``inf`` (unlimited); ``null`` entries (JSON's inf) mean the same.
+UNLIMITED_AS_NULL = ("deflection_limit", "torque_limit")
 
 #: Keys every controlled run's ``summary.json`` carries (the CLI contract), besides
 #: ``parameters``, ``limits``, ``phases`` and ``status``.
@@ -119,7 +123,7 @@ def unknown_keys(given: Any, known: Any, where: str) -> ConfigurationError | Non
     hints = []
     for key in bad:
         close = difflib.get_close_matches(key, list(known), n=1)
-        hints.append(f"'{key}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+        hints.append(repr(key) + (f" (did you mean '{close[0]}'?)" if close else ""))
     return ConfigurationError(f"{where}: unknown key(s) {', '.join(hints)}; known: {sorted(known)}")
 
 
@@ -163,6 +167,9 @@ class Experiment:
     law_options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for key in ("sea", "law_options"):
+            if not isinstance(getattr(self, key), Mapping):
+                raise ConfigurationError(f"{key}={getattr(self, key)!r}: expected a table of overrides")
         err = unknown_keys(self.sea, OVERRIDABLE, "[sea] overrides")
         if err is not None:
             raise err
@@ -171,8 +178,23 @@ class Experiment:
                 f"robot={self.robot!r}: expected a bundled name, a file path or a SeaRobot")
         if isinstance(self.robot, Path):
             object.__setattr__(self, "robot", str(self.robot))
-        if not isinstance(self.duration, int | float) or not np.isfinite(self.duration) or self.duration <= 0:
-            raise ConfigurationError(f"duration={self.duration!r} must be a positive number of seconds")
+        object.__setattr__(self, "duration", as_scalar(self.duration, "duration [s]", positive=True,
+                                                       error=ConfigurationError))
+        if self.substeps is not None:
+            object.__setattr__(self, "substeps", as_scalar(self.substeps, "substeps", positive=True,
+                                                           integer=True, error=ConfigurationError))
+        object.__setattr__(self, "mode", as_scalar(self.mode, "mode (0 = the first intrinsic mode)",
+                                                   integer=True, error=ConfigurationError))
+        if self.mode < 0:
+            raise ConfigurationError(f"mode={self.mode}: expected 0 (the first intrinsic mode), 1, ...")
+        if self.lambda0 is not None:
+            object.__setattr__(self, "lambda0", as_scalar(self.lambda0, "lambda0 [1/s^2]", positive=True,
+                                                          error=ConfigurationError))
+        if not isinstance(self.passive, bool):
+            raise ConfigurationError(f"passive={self.passive!r}: expected true or false")
+        for key in ("feedforward", "law"):
+            if not isinstance(getattr(self, key), str):
+                raise ConfigurationError(f"{key}={getattr(self, key)!r}: expected a name (a string)")
         if self.feedforward not in FEEDFORWARD_MODES:
             raise ConfigurationError(
                 f"feedforward={self.feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}"
@@ -189,10 +211,6 @@ class Experiment:
         if self.passive and self.law != "passive":
             object.__setattr__(self, "law", "passive")
         object.__setattr__(self, "passive", self.law == "passive")
-        if self.substeps is not None and (
-            isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1
-        ):
-            raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
         if (self.initial_q is not None or self.initial_theta is not None) and not self.passive:
             raise ConfigurationError(
                 "initial_q / initial_theta only apply to passive runs; set law = \"passive\"")
@@ -215,24 +233,21 @@ class Experiment:
         if isinstance(robot, str) and robot not in BUNDLED_ROBOTS and base is not None:
             if not Path(robot).is_absolute():
                 data["robot"] = str((base / robot).resolve())
+        if isinstance(data.get("sea"), dict):
+            # summary.json writes an unlimited deflection or torque (inf) as null
+            data["sea"] = {k: [np.inf if x is None else x for x in v] if k in UNLIMITED_AS_NULL and
+                           isinstance(v, list) else v for k, v in data["sea"].items()}
         if "schedule" in data:
             data["schedule"] = DampingSchedule.from_mapping(data["schedule"])
         if "seed" in data:
-            s = dict(data["seed"])
-            err = unknown_keys(s, ("epsilon", "direction"), "[seed]")
-            if err is not None:
-                raise err
-            d = s.get("direction", "mode1")
-            if isinstance(d, str):
-                if not d.startswith("mode") or not d[4:].isdigit():
-                    raise ConfigurationError(
-                        f"seed direction {d!r}: use a list of numbers or 'mode1', 'mode2', ..."
-                    )
-                d = None if d == "mode1" else int(d[4:]) - 1
-            data["seed"] = Seed(float(s.get("epsilon", 1e-3)), d)
+            data["seed"] = _seed(data["seed"])
         for key in ("initial_q", "initial_theta"):
-            if data.get(key) is not None:
-                data[key] = tuple(float(x) for x in data[key])
+            value = data.get(key)
+            if value is not None:
+                if not isinstance(value, list | tuple):
+                    raise ConfigurationError(
+                        f"{key}={value!r}: expected a list of angles [rad], one per joint")
+                data[key] = tuple(as_scalar(x, f"{key} [rad]", error=ConfigurationError) for x in value)
         return cls(**data)
 
     def robot_reference(self) -> str:
@@ -296,9 +311,9 @@ class Experiment:
 
         The robot becomes its reference (:meth:`robot_reference`: a bundled name or an absolute
         path), ``sea`` every SEA parameter of :data:`OVERRIDABLE` of the robot that runs (``kd``
-        as "critical" when it is; a deflection or torque limit only when finite, as JSON has no
-        infinity: the robot file's then applies), and the schedule, seed and substeps their
-        resolved values.
+        as "critical" when it is; an unlimited deflection or torque is ``inf``, which JSON
+        writes as ``null`` and :meth:`from_mapping` reads back), and the schedule, seed and
+        substeps their resolved values.
 
         Args:
             robot: The robot that runs (default :meth:`load_robot`).
@@ -313,7 +328,7 @@ class Experiment:
                 sea[key] = float(value)
             elif key == "kd" and p.kd_is_critical:
                 sea[key] = "critical"
-            elif key not in ("deflection_limit", "torque_limit") or np.all(np.isfinite(value)):
+            else:
                 sea[key] = np.asarray(value, float).tolist()
         return dataclasses.replace(
             self, robot=self.robot_reference(), sea=sea, seed=self.resolved_seed(),
@@ -334,11 +349,11 @@ class Experiment:
             changes: dict[str, Any] = {}
             for k, v in self.sea.items():
                 if k == "rate_hz":
-                    changes[k] = float(v)
+                    changes[k] = as_scalar(v, "[sea] rate_hz [Hz]", positive=True, error=ConfigurationError)
                 elif k == "kd" and (v is None or v == "critical"):
                     changes[k] = None
                 else:
-                    changes[k] = as_vector(v, robot.n, k)
+                    changes[k] = as_vector(v, robot.n, k, allow_inf=k in UNLIMITED_AS_NULL)
             robot = robot.replace(**changes)
         return robot
 
@@ -370,6 +385,29 @@ class Experiment:
 
         law: Controller = importlib.import_module(f"sea_pin.laws.{self.law}").from_experiment(self)
         return law
+
+
+def _seed(table: Any) -> Seed:
+    """The ``[seed]`` table: ``epsilon`` [rad/s] and ``direction`` (numbers or "modeN")."""
+    if not isinstance(table, Mapping):
+        raise ConfigurationError(f"seed={table!r}: expected a [seed] table with epsilon and direction")
+    err = unknown_keys(table, ("epsilon", "direction"), "[seed]")
+    if err is not None:
+        raise err
+    d = table.get("direction", "mode1")
+    hint = "use a list of numbers or 'mode1', 'mode2', ..."
+    if isinstance(d, str):
+        if not d.startswith("mode") or not d[4:].isdigit() or int(d[4:]) < 1:
+            raise ConfigurationError(f"seed direction {d!r}: {hint}")
+        d = None if d == "mode1" else int(d[4:]) - 1
+    elif isinstance(d, list):
+        d = tuple(as_scalar(x, "seed direction", error=ConfigurationError) for x in d)
+    elif isinstance(d, int) and not isinstance(d, bool) and d >= 0:
+        pass  # an intrinsic mode's index, 0 = the first
+    else:
+        raise ConfigurationError(f"seed direction {d!r}: {hint}")
+    return Seed(as_scalar(table.get("epsilon", 1e-3), "seed epsilon [rad/s]", positive=True,
+                          error=ConfigurationError), d)
 
 
 def _plain_sea(key: str, value: Any) -> Any:

@@ -171,14 +171,17 @@ def scaffold_parameters(
         RobotModelError: No revolute joint to make elastic.
         ParameterError: Bad option values, or gravity too strong for the target frequency.
     """
-    for label, value, ok, expected in (
-        ("frequency", frequency, frequency > 0, "> 0 Hz"),
-        ("damping_ratio", damping_ratio, damping_ratio >= 0, ">= 0"),
-        ("inertia_ratio", inertia_ratio, inertia_ratio > 0, "> 0"),
-        ("loop_margin", loop_margin, loop_margin > 1, "> 1 (motor loops faster than the links)"),
+    # the upper bounds keep every derived number (K, B, K_P, K_D) far from float overflow
+    for label, value, ok, expected, most in (
+        ("frequency", frequency, frequency > 0, "> 0 Hz", 1e4),
+        ("damping_ratio", damping_ratio, damping_ratio >= 0, ">= 0", 100.0),
+        ("inertia_ratio", inertia_ratio, inertia_ratio > 0, "> 0", 1e4),
+        ("loop_margin", loop_margin, loop_margin > 1, "> 1 (motor loops faster than the links)", 1e4),
     ):
         if not (math.isfinite(value) and ok):
             raise ParameterError(f"{label}={value!r}: expected a finite number {expected}; fix the option")
+        if value > most:
+            raise ParameterError(f"{label}={value!r}: expected at most {most:g}; fix the option")
     name, spec = _source(robot)
     desc = load_description(spec, Path.cwd())
     model = desc.model
