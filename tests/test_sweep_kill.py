@@ -1,6 +1,6 @@
 """A sweep killed with SIGKILL and resumed loses no work and gives the same bits (issue 10).
 
-``sea-pin sweep --workers 2 --checkpoint-every 1`` runs as a subprocess three times: once
+``sea-pin sweep --workers 2 --checkpoint-every 0.5`` runs as a subprocess three times: once
 uninterrupted; once killed with SIGKILL when it has used 70 % of the uninterrupted run's
 time; once resumed with ``--resume``. The resumed ``sweep.npz`` must equal the uninterrupted
 one byte for byte, and the resumed run must take less than half the uninterrupted time.
@@ -20,9 +20,10 @@ from pathlib import Path
 import psutil
 import pytest
 
-#: 64 points in 4 shards of 16 (two per worker), 6 s runs: ~20 s uninterrupted here.
-SWEEP = ["sweep", "--robot", "paper-sim", "--k1", "100:800:8", "--k2", "100:800:8", "--duration", "6",
-         "--workers", "2", "--batch-size", "16", "--checkpoint-every", "1"]
+#: 64 points in 4 shards of 16 (two per worker), 10 s runs: ~33 CPU-s, ~20 s on two idle cores.
+#: A shard's chunk (1000 samples) takes ~0.7 s: checkpoints every 0.5 s save after every chunk.
+SWEEP = ["sweep", "--robot", "paper-sim", "--k1", "100:800:8", "--k2", "100:800:8", "--duration", "10",
+         "--workers", "2", "--batch-size", "16", "--checkpoint-every", "0.5"]
 #: When the run is killed, as a share of the uninterrupted run's time.
 KILL_AT = 0.7
 #: The resumed run must take less than this share of the uninterrupted run's time.

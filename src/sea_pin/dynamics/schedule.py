@@ -70,13 +70,14 @@ class Phase:
                 value = as_scalar(value, f"phase '{self.name}': {key}", positive=True,
                                   error=ConfigurationError)
                 object.__setattr__(self, key, value)
-        xi = self.xi
-        values = list(xi) if isinstance(xi, list | tuple | np.ndarray) else [xi]
-        if not values or np.ndim(xi) > 1:
-            raise ConfigurationError(
-                f"phase '{self.name}': xi={xi!r}: expected a number, or a list of one per mode")
-        values = [as_scalar(x, f"phase '{self.name}': xi", error=ConfigurationError) for x in values]
-        object.__setattr__(self, "xi", values[0] if np.ndim(xi) == 0 else tuple(values))
+        xi = self.xi.tolist() if isinstance(self.xi, np.ndarray) else self.xi
+        scalar = not isinstance(xi, list | tuple)
+        if not scalar and not xi:
+            raise ConfigurationError(f"phase '{self.name}': xi=[]: expected a number, or one per mode")
+        # a nested list fails here too: each entry must be a number
+        values = [as_scalar(x, f"phase '{self.name}': xi", error=ConfigurationError)
+                  for x in ([xi] if scalar else xi)]
+        object.__setattr__(self, "xi", values[0] if scalar else tuple(values))
         xis = np.atleast_1d(np.asarray(self.xi, float))
         if self.until_amplitude is not None and np.all(xis == 0):
             raise ConfigurationError(
