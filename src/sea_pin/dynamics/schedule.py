@@ -70,7 +70,7 @@ class Phase:
                 value = as_scalar(value, f"phase '{self.name}': {key}", positive=True,
                                   error=ConfigurationError)
                 object.__setattr__(self, key, value)
-        xi = self.xi.tolist() if isinstance(self.xi, np.ndarray) else self.xi
+        xi: Any = self.xi.tolist() if isinstance(self.xi, np.ndarray) else self.xi
         scalar = not isinstance(xi, list | tuple)
         if not scalar and not xi:
             raise ConfigurationError(f"phase '{self.name}': xi=[]: expected a number, or one per mode")
