@@ -5,6 +5,13 @@ Bad input ends with a one-line ``sea-pin: error: ...`` message and the error's e
 (:attr:`sea_pin.errors.SeaPinError.exit_code`: 2, or 3 for a diverged simulation), never a
 traceback. Every option's help states its default (:class:`HelpFormatter`), and values that
 look negative ("-5,400", "-1e-3", "-inf") are read as values (:data:`NEGATIVE_VALUE`).
+
+Work and memory are estimated and bounded before a run starts (:mod:`sea_pin.engine.budget`,
+``SEA_PIN_MAX_WORK`` and ``SEA_PIN_MAX_MEMORY``). An output folder (``--out``) is written
+atomically: the command fills a hidden temporary sibling and renames it when everything is
+written, so a failure leaves nothing behind; an existing folder is replaced only when it holds
+an earlier output of the same command, never a folder of other files. A sweep's folder is
+resumable instead (``--resume``).
 """
 
 from __future__ import annotations

@@ -51,7 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lambda0", type=float, default=None,
                         help="target eigenvalue of K* [1/s^2] (default: the robot's lambda0)")
     parser.add_argument("--out", default=None,
-                        help="folder for design.json (default: print only, write nothing)")
+                        help="folder for design.json, written when the runs are done (an earlier design "
+                             "output there is replaced, any other non-empty folder refused) (default: print "
+                             "only, write nothing)")
 
 
 def parse_bounds(text: str | None, robot: SeaRobot) -> FloatArray:

@@ -40,8 +40,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
                    help="print the summary as JSON instead of a table (default: table)")
     p.add_argument("--out", required=True, metavar="DIR",
-                   help="folder for backbone.npz, orbits.npz, summary.json and the PNG plots, created "
-                        "if missing (required)")
+                   help="folder for backbone.npz, orbits.npz, summary.json and the PNG plots, written "
+                        "atomically (an earlier nnm output there is replaced, any other non-empty folder "
+                        "refused) (required)")
     p.add_argument("--html", metavar="PAGE",
                    help="also write the family as a standalone meshcat page (default: no page)")
 

@@ -19,7 +19,9 @@ OUTPUTS = ("report.md", "*.json", "*.png", "*.html", "*.npz", "sweep")
 # ----------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin reproduce``."""
-    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument("--out", required=True, type=Path,
+                        help="output folder (written atomically when every study has run: an earlier "
+                             "reproduce output there is replaced, any other non-empty folder refused)")
     parser.add_argument("--grid", type=int, default=8,
                         help="points per stiffness axis of the Fig. 4-5 sweep (default 8: "
                              "100, 200, ..., 800 Nm/rad)")

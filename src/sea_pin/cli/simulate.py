@@ -55,7 +55,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="T1,T2,...",
         help="passive: initial motor positions [rad] (default 0, or theta* without --initial-q)",
     )
-    p.add_argument("--out", required=True, help="output folder for trajectory.npz and summary.json")
+    p.add_argument("--out", required=True,
+                   help="output folder for trajectory.npz, summary.json and experiment.toml (written "
+                        "atomically: an earlier simulate output there is replaced, any other non-empty "
+                        "folder refused)")
     p.add_argument("--html", help="also export the meshcat animation to this standalone page (default: none)")
 
 

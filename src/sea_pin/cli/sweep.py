@@ -31,7 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                                     "START:STOP:COUNT [Nm/rad]")
     parser.add_argument("--k2", required=True, help="stiffness grid of the second swept joint "
                                                     "START:STOP:COUNT [Nm/rad]")
-    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--out", required=True,
+                        help="output folder: points/ and checkpoints/ while it runs (resumable), then "
+                             "sweep.npz, summary.json and the maps; a folder of other files is refused")
     parser.add_argument("--resume", action="store_true",
                         help="keep the finished points and checkpoints of --out and run only the rest")
     parser.add_argument("--checkpoint-every", type=float, default=30.0,
