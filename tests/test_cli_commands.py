@@ -163,8 +163,9 @@ def test_design(project, tmp_path, home):
     assert "alpha-optimal stiffness over 3 runs" in proc.stdout
     design = json.loads((tmp_path / "design" / "design.json").read_text())
     assert design["optimum"]["n_evaluations"] == 3
-    # the candidates really vary: the file's [sea] stiffness does not override them
-    assert len({tuple(e["stiffness"]) for e in design["optimum"]["history"]}) == 3
+    # the candidates really run: the file's [sea] stiffness does not override them (it did: one alpha)
+    history = design["optimum"]["history"]
+    assert len({tuple(e["stiffness"]) for e in history}) == 3 and len({e["alpha"] for e in history}) == 3
 
 
 def test_nnm(tmp_path, home):
