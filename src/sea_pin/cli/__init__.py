@@ -5,6 +5,13 @@ Bad input ends with a one-line ``sea-pin: error: ...`` message and the error's e
 (:attr:`sea_pin.errors.SeaPinError.exit_code`: 2, or 3 for a diverged simulation), never a
 traceback. Every option's help states its default (:class:`HelpFormatter`), and values that
 look negative ("-5,400", "-1e-3", "-inf") are read as values (:data:`NEGATIVE_VALUE`).
+
+Work and memory are estimated and bounded before a run starts (:mod:`sea_pin.engine.budget`,
+``SEA_PIN_MAX_WORK`` and ``SEA_PIN_MAX_MEMORY``). An output folder (``--out``) is written
+atomically: the command fills a hidden temporary sibling and renames it when everything is
+written, so a failure leaves nothing behind; an existing folder is replaced only when it holds
+an earlier output of the same command, never a folder of other files. A sweep's folder is
+resumable instead (``--resume``).
 """
 
 from __future__ import annotations
@@ -110,11 +117,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(exc.code or 0) if not isinstance(exc.code, str) else 2
         return int(args.func(args))
     except SeaPinError as exc:  # the class knows its exit code: 3 for a divergence, else 2
-        print(f"sea-pin: error: {exc}", file=sys.stderr)
+        print(f"sea-pin: error: {_one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("sea-pin: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:
-        print(f"sea-pin: error: {exc}", file=sys.stderr)
+        print(f"sea-pin: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (a value echoed from a file may hold a line break)."""
+    return " ".join(str(exc).splitlines())

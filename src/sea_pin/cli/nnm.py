@@ -9,13 +9,17 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.nnm import HeldMotorSystem, linear_limit_energy, nnm_family
+from ..dynamics.nnm import HeldMotorSystem, NnmSettings, linear_limit_energy, nnm_family
 from ..dynamics.robots import load_robot
 from ..errors import ParameterError
-from ._common import floats
+from ._common import floats, output_folder
+
+#: What ``sea-pin nnm`` writes into ``--out``.
+OUTPUTS = ("backbone.npz", "orbits.npz", "summary.json", "*.png", "*.html")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,14 +40,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
                    help="print the summary as JSON instead of a table (default: table)")
     p.add_argument("--out", required=True, metavar="DIR",
-                   help="folder for backbone.npz, orbits.npz, summary.json and the PNG plots, created "
-                        "if missing (required)")
+                   help="folder for backbone.npz, orbits.npz, summary.json and the PNG plots, written "
+                        "atomically (an earlier nnm output there is replaced, any other non-empty folder "
+                        "refused) (required)")
     p.add_argument("--html", metavar="PAGE",
                    help="also write the family as a standalone meshcat page (default: no page)")
 
 
 def run(args: argparse.Namespace) -> int:
     """``sea-pin nnm``: continue mode ``--mode`` and write the family's data, plots and page."""
+    steps = NnmSettings().max_steps
+    if args.points > steps + 1:  # every orbit after the first takes at least one continuation step
+        raise ParameterError(f"--points={args.points}: at most {steps + 1} orbits (one per continuation "
+                             f"step, NnmSettings.max_steps = {steps}); ask for fewer")
     robot = load_robot(args.robot)
     system = HeldMotorSystem.from_robot(robot, args.stiffness)
     max_energy = args.max_energy
@@ -53,15 +62,20 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(
                 f"robot '{robot.name}' has no finite deflection limit or joint range to size the "
                 "family by; give --max-energy E [J]")
-    family = nnm_family(system, mode=args.mode, max_energy=max_energy, points=args.points)
-    out = family.save(args.out)
-    # matplotlib loads only once there is something to draw
-    from ..views.nnm import export_family_html, save_family_figures
+    with output_folder(args.out, "nnm", "backbone.npz", OUTPUTS) as tmp:  # all files or none
+        family = nnm_family(system, mode=args.mode, max_energy=max_energy, points=args.points)
+        family.save(tmp)
+        # matplotlib loads only once there is something to draw
+        from ..views.nnm import export_family_html, save_family_figures
 
-    written = [out / "backbone.npz", out / "orbits.npz", out / "summary.json",
-               *save_family_figures(family, out)]
-    if args.html:
-        written.append(export_family_html(family, robot, args.html))
+        out = Path(args.out)
+        written = [out / "backbone.npz", out / "orbits.npz", out / "summary.json",
+                   *(out / p.name for p in save_family_figures(family, tmp))]
+        if args.html:
+            page = Path(args.html)
+            inside = page.expanduser().resolve().parent == out.expanduser().resolve()
+            export_family_html(family, robot, tmp / page.name if inside else page)
+            written.append(page)
     if args.json:
         print(json.dumps(family.to_summary(), indent=2))
         return 0

@@ -30,16 +30,19 @@ so the written experiment file alone reproduces the run.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._validation import as_vector
+from .._io import atomic_write_text
+from .._validation import as_scalar, as_vector
 from ..dynamics.model import SeaRobot
 from ..dynamics.robots import BUNDLED_ROBOTS, load_robot, read_toml
 from ..dynamics.schedule import DampingSchedule
@@ -66,6 +69,9 @@ OVERRIDABLE = (
     "torque_limit",
 )
 
+#: ``[sea]`` limits that may be ``inf`` (unlimited); ``null`` entries (JSON's inf) mean the same.
+UNLIMITED_AS_NULL = ("deflection_limit", "torque_limit")
+
 #: Keys every controlled run's ``summary.json`` carries (the CLI contract), besides
 #: ``parameters``, ``limits``, ``phases`` and ``status``.
 SUMMARY_KEYS = (
@@ -87,8 +93,10 @@ DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15, "ur5": 0.1, "panda": 0.
 LOCKSTEP_ROBOTS = ("paper-sim", "paper-hw")
 
 def available_laws() -> tuple[str, ...]:
-    """Laws an experiment may name: "paper", "passive" and every module of :mod:`sea_pin.laws`
-    with a ``from_experiment(experiment)`` function (e.g. "nnm", "threshold").
+    """Laws an experiment may name: "paper", "passive" and the laws of :mod:`sea_pin.laws`.
+
+    A law is a module of :mod:`sea_pin.laws` with a ``from_experiment(experiment)`` function
+    (e.g. "nnm", "threshold").
     """
     import importlib
     import pkgutil
@@ -116,7 +124,7 @@ def unknown_keys(given: Any, known: Any, where: str) -> ConfigurationError | Non
     hints = []
     for key in bad:
         close = difflib.get_close_matches(key, list(known), n=1)
-        hints.append(f"'{key}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+        hints.append(repr(key) + (f" (did you mean '{close[0]}'?)" if close else ""))
     return ConfigurationError(f"{where}: unknown key(s) {', '.join(hints)}; known: {sorted(known)}")
 
 
@@ -163,15 +171,34 @@ class Experiment:
     plant_error: PlantError | None = None
 
     def __post_init__(self) -> None:
+        for key in ("sea", "law_options"):
+            if not isinstance(getattr(self, key), Mapping):
+                raise ConfigurationError(f"{key}={getattr(self, key)!r}: expected a table of overrides")
         err = unknown_keys(self.sea, OVERRIDABLE, "[sea] overrides")
         if err is not None:
             raise err
         if not isinstance(self.robot, str | SeaRobot | Path):
-            raise ConfigurationError(f"robot={self.robot!r}: expected a bundled name, a file path or a SeaRobot")
+            raise ConfigurationError(
+                f"robot={self.robot!r}: expected a bundled name, a file path or a SeaRobot")
         if isinstance(self.robot, Path):
             object.__setattr__(self, "robot", str(self.robot))
-        if not isinstance(self.duration, int | float) or not np.isfinite(self.duration) or self.duration <= 0:
-            raise ConfigurationError(f"duration={self.duration!r} must be a positive number of seconds")
+        object.__setattr__(self, "duration", as_scalar(self.duration, "duration [s]", positive=True,
+                                                       error=ConfigurationError))
+        if self.substeps is not None:
+            object.__setattr__(self, "substeps", as_scalar(self.substeps, "substeps", positive=True,
+                                                           integer=True, error=ConfigurationError))
+        object.__setattr__(self, "mode", as_scalar(self.mode, "mode (0 = the first intrinsic mode)",
+                                                   integer=True, error=ConfigurationError))
+        if self.mode < 0:
+            raise ConfigurationError(f"mode={self.mode}: expected 0 (the first intrinsic mode), 1, ...")
+        if self.lambda0 is not None:
+            object.__setattr__(self, "lambda0", as_scalar(self.lambda0, "lambda0 [1/s^2]", positive=True,
+                                                          error=ConfigurationError))
+        if not isinstance(self.passive, bool):
+            raise ConfigurationError(f"passive={self.passive!r}: expected true or false")
+        for key in ("feedforward", "law"):
+            if not isinstance(getattr(self, key), str):
+                raise ConfigurationError(f"{key}={getattr(self, key)!r}: expected a name (a string)")
         if self.feedforward not in FEEDFORWARD_MODES:
             raise ConfigurationError(
                 f"feedforward={self.feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}"
@@ -183,19 +210,17 @@ class Experiment:
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
                 raise ConfigurationError(f"law={self.law!r}{hint}: expected one of {list(laws)}")
         if self.law_options and self.law in ("paper", "passive"):
-            raise ConfigurationError(f"law_options {sorted(self.law_options)} are not used by the {self.law} law")
+            raise ConfigurationError(
+                f"law_options {sorted(self.law_options)} are not used by the {self.law} law")
         if self.passive and self.law != "passive":
             object.__setattr__(self, "law", "passive")
         object.__setattr__(self, "passive", self.law == "passive")
-        if self.substeps is not None and (
-            isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1
-        ):
-            raise ConfigurationError(f"substeps={self.substeps!r} must be a positive integer")
         if self.plant_error is not None and not isinstance(self.plant_error, PlantError):
             raise ConfigurationError(f"plant_error={self.plant_error!r}: expected a PlantError (or, in a "
                                      "file, a [plant_error] table)")
         if (self.initial_q is not None or self.initial_theta is not None) and not self.passive:
-            raise ConfigurationError("initial_q / initial_theta only apply to passive runs; set law = \"passive\"")
+            raise ConfigurationError(
+                "initial_q / initial_theta only apply to passive runs; set law = \"passive\"")
 
     # ------------------------------------------------------------------ files
     @classmethod
@@ -215,24 +240,21 @@ class Experiment:
         if isinstance(robot, str) and robot not in BUNDLED_ROBOTS and base is not None:
             if not Path(robot).is_absolute():
                 data["robot"] = str((base / robot).resolve())
+        if isinstance(data.get("sea"), dict):
+            # summary.json writes an unlimited deflection or torque (inf) as null
+            data["sea"] = {k: [np.inf if x is None else x for x in v] if k in UNLIMITED_AS_NULL and
+                           isinstance(v, list) else v for k, v in data["sea"].items()}
         if "schedule" in data:
             data["schedule"] = DampingSchedule.from_mapping(data["schedule"])
         if "seed" in data:
-            s = dict(data["seed"])
-            err = unknown_keys(s, ("epsilon", "direction"), "[seed]")
-            if err is not None:
-                raise err
-            d = s.get("direction", "mode1")
-            if isinstance(d, str):
-                if not d.startswith("mode") or not d[4:].isdigit():
-                    raise ConfigurationError(
-                        f"seed direction {d!r}: use a list of numbers or 'mode1', 'mode2', ..."
-                    )
-                d = None if d == "mode1" else int(d[4:]) - 1
-            data["seed"] = Seed(float(s.get("epsilon", 1e-3)), d)
+            data["seed"] = _seed(data["seed"])
         for key in ("initial_q", "initial_theta"):
-            if data.get(key) is not None:
-                data[key] = tuple(float(x) for x in data[key])
+            value = data.get(key)
+            if value is not None:
+                if not isinstance(value, list | tuple):
+                    raise ConfigurationError(
+                        f"{key}={value!r}: expected a list of angles [rad], one per joint")
+                data[key] = tuple(as_scalar(x, f"{key} [rad]", error=ConfigurationError) for x in value)
         if "plant_error" in data:
             data["plant_error"] = PlantError.from_mapping(data["plant_error"])
         return cls(**data)
@@ -247,7 +269,13 @@ class Experiment:
         return str(Path(self.robot).resolve())
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain representation (what ``summary.json`` records and ``to_toml`` writes)."""
+        """Plain representation (what ``summary.json`` records and ``to_toml`` writes).
+
+        An experiment on a :class:`SeaRobot` object is written as :meth:`recorded`: the robot's
+        reference and its SEA parameters, so that the file describes the robot that runs.
+        """
+        if isinstance(self.robot, SeaRobot):
+            return self.recorded().to_dict()
         out: dict[str, Any] = {
             "robot": self.robot_reference(),
             "law": self.law,
@@ -256,10 +284,7 @@ class Experiment:
             "mode": self.mode,
             "feedforward": self.feedforward,
             "seed": self.resolved_seed().to_dict(),
-            "sea": {
-                k: (list(np.atleast_1d(v).astype(float)) if k != "rate_hz" else float(v))
-                for k, v in self.sea.items()
-            },
+            "sea": {k: _plain_sea(k, v) for k, v in self.sea.items()},
         }
         if isinstance(out["seed"]["direction"], int):
             out["seed"]["direction"] = f"mode{out['seed']['direction'] + 1}"
@@ -277,15 +302,49 @@ class Experiment:
         return out
 
     def to_toml(self, path: str | Path) -> None:
-        """Write an experiment file that reproduces this experiment (robot path relative to it)."""
+        """Write an experiment file that reproduces this experiment, atomically.
+
+        A robot file is written relative to the experiment file (:meth:`from_toml` reads it
+        so), or absolute when the two are on different drives.
+        """
         import tomli_w
 
         path = Path(path)
         data = self.to_dict()
         robot = data["robot"]
         if robot not in BUNDLED_ROBOTS and Path(robot).is_absolute():
-            data["robot"] = os.path.relpath(robot, path.resolve().parent)
-        path.write_text(tomli_w.dumps(data))
+            with contextlib.suppress(ValueError):  # no relative path across Windows drives
+                data["robot"] = os.path.relpath(robot, path.resolve().parent)
+        atomic_write_text(path, tomli_w.dumps(data))
+
+    def recorded(self, robot: SeaRobot | None = None, substeps: int | None = None) -> Experiment:
+        """This experiment as it runs on ``robot``, complete enough to replay it anywhere.
+
+        The robot becomes its reference (:meth:`robot_reference`: a bundled name or an absolute
+        path), ``sea`` every SEA parameter of :data:`OVERRIDABLE` of the robot that runs (``kd``
+        as "critical" when it is; an unlimited deflection or torque is ``inf``, which JSON
+        writes as ``null`` and :meth:`from_mapping` reads back), and the schedule, seed and
+        substeps their resolved values.
+
+        Args:
+            robot: The robot that runs (default :meth:`load_robot`).
+            substeps: The plant's RK4 substeps per sample (default this experiment's).
+        """
+        robot = self.load_robot() if robot is None else robot
+        p = robot.params
+        sea: dict[str, Any] = {}
+        for key in OVERRIDABLE:
+            value = getattr(p, key)
+            if key == "rate_hz":
+                sea[key] = float(value)
+            elif key == "kd" and p.kd_is_critical:
+                sea[key] = "critical"
+            else:
+                sea[key] = np.asarray(value, float).tolist()
+        return dataclasses.replace(
+            self, robot=self.robot_reference(), sea=sea, seed=self.resolved_seed(),
+            schedule=None if self.passive else self.resolved_schedule(),
+            substeps=self.substeps if substeps is None else substeps)
 
     def replace(self, **changes: Any) -> Experiment:
         """Copy with fields changed; ``sea`` entries are merged into the existing overrides."""
@@ -301,11 +360,11 @@ class Experiment:
             changes: dict[str, Any] = {}
             for k, v in self.sea.items():
                 if k == "rate_hz":
-                    changes[k] = float(v)
+                    changes[k] = as_scalar(v, "[sea] rate_hz [Hz]", positive=True, error=ConfigurationError)
                 elif k == "kd" and (v is None or v == "critical"):
                     changes[k] = None
                 else:
-                    changes[k] = as_vector(v, robot.n, k)
+                    changes[k] = as_vector(v, robot.n, k, allow_inf=k in UNLIMITED_AS_NULL)
             robot = robot.replace(**changes)
         return robot
 
@@ -354,6 +413,36 @@ class Experiment:
         return law
 
 
+def _seed(table: Any) -> Seed:
+    """The ``[seed]`` table: ``epsilon`` [rad/s] and ``direction`` (numbers or "modeN")."""
+    if not isinstance(table, Mapping):
+        raise ConfigurationError(f"seed={table!r}: expected a [seed] table with epsilon and direction")
+    err = unknown_keys(table, ("epsilon", "direction"), "[seed]")
+    if err is not None:
+        raise err
+    d = table.get("direction", "mode1")
+    hint = "use a list of numbers or 'mode1', 'mode2', ..."
+    if isinstance(d, str):
+        if not d.startswith("mode") or not d[4:].isdigit() or int(d[4:]) < 1:
+            raise ConfigurationError(f"seed direction {d!r}: {hint}")
+        d = None if d == "mode1" else int(d[4:]) - 1
+    elif isinstance(d, list):
+        d = tuple(as_scalar(x, "seed direction", error=ConfigurationError) for x in d)
+    elif isinstance(d, int) and not isinstance(d, bool) and d >= 0:
+        pass  # an intrinsic mode's index, 0 = the first
+    else:
+        raise ConfigurationError(f"seed direction {d!r}: {hint}")
+    return Seed(as_scalar(table.get("epsilon", 1e-3), "seed epsilon [rad/s]", positive=True,
+                          error=ConfigurationError), d)
+
+
+def _plain_sea(key: str, value: Any) -> Any:
+    """An ``[sea]`` override as plain TOML/JSON: "critical" kd as is, rate_hz a float, else a list."""
+    if isinstance(value, str):
+        return value
+    return float(value) if key == "rate_hz" else np.atleast_1d(value).astype(float).tolist()
+
+
 def parameters_block(robot: SeaRobot, experiment: Experiment, integrator: dict[str, Any]) -> dict[str, Any]:
     """Everything a run used, for ``summary.json``."""
     return {
@@ -374,13 +463,16 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
 
     Args:
         experiment: What to run (default: the paper's excite-sustain-stop on paper-sim).
-        robot: Run on this robot (as given: its own SEA parameters) instead of loading
-            ``experiment.robot``; the record then describes this robot.
+        robot: Run on this robot (as given: its own SEA parameters; the experiment's ``sea``
+            overrides are not applied to it) instead of loading ``experiment.robot``.
         raise_on_failure: Raise the error of a run that diverged or failed instead of
             returning its record.
 
     Returns:
-        The result; nothing is written to disk.
+        The result; nothing is written to disk. ``parameters["experiment"]`` is the
+        experiment as it ran (:meth:`Experiment.recorded`): the robot's name or absolute
+        file path with its actual SEA parameters, the resolved schedule, seed and substeps,
+        so ``Experiment.from_mapping`` of it replays the run from any working directory.
 
     Raises:
         DivergenceError: At the step where the plant or the generator blows up.
@@ -388,7 +480,7 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     """
     experiment = experiment or Experiment()
     if robot is not None:
-        experiment = experiment.replace(robot=robot)
+        experiment = dataclasses.replace(experiment, robot=robot, sea={})
     robot = experiment.load_robot()
     plant = experiment.plant_robot(robot)
     substeps = experiment.substeps
@@ -406,7 +498,7 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     integrator: dict[str, Any] = {"method": "rk4", "dt": dt, "substeps": systems.substeps,
                                   "h": dt / systems.substeps, "controller": "zero-order hold",
                                   "feedforward": experiment.feedforward, **result.info}
-    changes: dict[str, Any] = {"parameters": parameters_block(robot, experiment, integrator)}
+    changes: dict[str, Any] = {"parameters": parameters_block(robot, experiment.recorded(robot), integrator)}
     if isinstance(law, Passive) and result.trajectory is not None:
         # a constant held torque is conservative with potential -tau . theta
         th = result.trajectory.theta
