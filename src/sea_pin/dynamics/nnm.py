@@ -777,25 +777,31 @@ def nnm_family(
     system: HeldMotorSystem,
     *,
     mode: int = 0,
-    max_energy: float,
+    max_energy: float | None = None,
     points: int = 20,
     start_energy: float | None = None,
     settings: NnmSettings | None = None,
+    energies: ArrayLike | None = None,
 ) -> NnmFamily:
     """Continue intrinsic mode i into its nonlinear normal mode, up to ``max_energy``.
 
     The family's orbits are at ``start_energy`` and at ``points - 1`` equally spaced energies
-    ``max_energy * k / (points - 1)``, k = 1 .. points - 1; the pseudo-arclength steps in
-    between adapt to the curvature of the family (module docstring).
+    ``max_energy * k / (points - 1)``, k = 1 .. points - 1 (or at the given ``energies``);
+    the pseudo-arclength steps in between adapt to the curvature of the family (module
+    docstring).
 
     Args:
         system: The held-motor system.
         mode: Intrinsic mode (0 = the first).
-        max_energy: Last energy [J] above the rest configuration.
-        points: Orbits in the family (>= 2), the start orbit included.
+        max_energy: Last energy [J] above the rest configuration (required without
+            ``energies``).
+        points: Orbits in the family (>= 2), the start orbit included (unused with ``energies``).
         start_energy: Energy [J] of the first orbit, solved from the linear mode; default
             1e-6 max_energy.
         settings: Numerical settings.
+        energies: The energies [J] of the orbits after the start orbit, strictly ascending,
+            instead of equal steps (e.g. the nodes of an interpolation); ``max_energy`` is then
+            their last (give it only if equal).
 
     Returns:
         The family, stopped at ``max_energy`` or earlier (see its ``stop_reason``).
@@ -808,15 +814,28 @@ def nnm_family(
     started = time.perf_counter()
     s = settings or NnmSettings()
     ctx = _Context.of(system, mode, s)
-    E_max = _positive(max_energy, "max_energy")
-    if int(points) != points or points < 2:
-        raise ParameterError(f"points={points!r} must be an integer >= 2 (the start orbit and the last)")
-    targets = E_max * np.arange(1, int(points)) / (int(points) - 1)
+    if energies is None:
+        if max_energy is None:
+            raise ParameterError("nnm_family needs max_energy (with points) or energies; got neither")
+        E_max = _positive(max_energy, "max_energy")
+        if int(points) != points or points < 2:
+            raise ParameterError(f"points={points!r} must be an integer >= 2 (the start orbit and the last)")
+        targets = E_max * np.arange(1, int(points)) / (int(points) - 1)
+    else:
+        targets = np.array([_positive(E, f"energies[{i}]")
+                            for i, E in enumerate(np.atleast_1d(np.asarray(energies, float)))])
+        if not len(targets) or np.any(np.diff(targets) <= 0):
+            raise ParameterError(f"energies={targets.tolist()} must be a non-empty, strictly ascending "
+                                 "sequence of energies [J]")
+        E_max = float(targets[-1])
+        if max_energy is not None and float(max_energy) != E_max:
+            raise ParameterError(f"max_energy={max_energy!r} J differs from the last of energies "
+                                 f"({E_max!r} J); give one of them")
     E0 = 1e-6 * E_max if start_energy is None else _positive(start_energy, "start_energy")
     if E0 >= targets[0]:
         raise ParameterError(
-            f"start_energy={E0!r} J must be below the first requested energy {targets[0]:.6g} J "
-            f"(max_energy / (points - 1)); lower it or leave it at its default")
+            f"start_energy={E0!r} J must be below the first requested energy {targets[0]:.6g} J; "
+            "lower it or leave it at its default")
     point = _shoot(ctx, ctx.linear_guess(E0), _energy_condition(ctx, E0))
     orbits = [_build_orbit(ctx, point)]
     tangent = _tangent(point.jacobian, point.energy_gradient)
