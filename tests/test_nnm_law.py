@@ -123,9 +123,16 @@ def test_chain_rule_of_a_known_composition():
 
 def test_nnm_family_lands_on_the_given_energies(sim):
     _, family = sim
-    E = family.energy[1:]
-    np.testing.assert_allclose(E / E[-1], (np.arange(1, len(E) + 1) / len(E)) ** 2, rtol=1e-10)
     system = family.system
+    # family_for: 8 orbits equally spaced in sqrt(E) and one at the linear estimate of the target's energy
+    guess = linear_energy(system, 1.0)
+    E = family.energy[1:]
+    extra = np.abs(E - guess) <= 1e-10 * guess
+    assert extra.sum() == 1 and len(E) == 9
+    nodes = E[~extra]
+    np.testing.assert_allclose(nodes / nodes[-1], (np.arange(1, 9) / 8) ** 2, rtol=1e-10)
+    assert nodes[-1] == pytest.approx(1.3 * guess, rel=1e-10)
+    assert family.amplitude[-1] >= 1.0
     with pytest.raises(ParameterError, match="ascending"):
         nnm_family(system, energies=[2.0, 1.0])
     with pytest.raises(ParameterError, match="differs"):
@@ -430,6 +437,9 @@ def test_report_section_and_figure(hw_study, tmp_path):
     assert all(ln.count(" | ") == 9 for ln in table)  # ten cells, no pipe of a value shifts them
     assert "above the linear law's at every amplitude" in text
     assert report.nnm_section(None) == [] and report.nnm_section({}) == []
+    folded = {**hw_study, "runs": [], "crossing": None}
+    text = "\n".join(report.nnm_section({"paper-hw": folded}))
+    assert "No orbit to compare" in text and "nnm_comparison.png" not in text
     assert report.cell("max |q1 - q2|") == "max \\|q1 - q2\\|"
     assert report.table_row(["a|b", 1]) == "| a\\|b | 1 |"
     from sea_pin.views.nnm import law_comparison_figure

@@ -38,8 +38,8 @@ def table(report: str) -> dict[str, tuple[str, str]]:
     rows = {}
     for line in report.splitlines():
         if line.startswith("| ") and not line.startswith("| quantity") and line.count(" | ") >= 3:
-            # the quantity may contain '|' (as in max |q1 - q2|): split from the right
-            parts = line.strip("| ").rsplit(" | ", 3)
+            # a cell's '|' is escaped as '\|' (as in max |q1 - q2|); the separators are ' | '
+            parts = [p.replace("\\|", "|") for p in line.strip("| ").rsplit(" | ", 3)]
             rows[parts[0]] = (parts[1], parts[2])
     return rows
 

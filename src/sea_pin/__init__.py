@@ -20,6 +20,7 @@ Subpackages, in the order of the data flow:
 """
 
 from .dynamics.model import SeaRobot
+from .dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, brake_orbit, nnm_family
 from .dynamics.parameters import SeaParameters
 from .dynamics.plant import FlexibleJointPlant
 from .dynamics.robots import bundled_robot_names, load_robot
@@ -54,6 +55,7 @@ from .errors import (
 from .laws.base import Command, Controller, PlantState, Reference, Systems
 from .laws.generator import Seed
 from .laws.motor_filter import MotorFilter
+from .laws.nnm import NnmLaw
 from .laws.paper import PaperLaw, TrajectoryGenerator
 from .laws.passive import Passive, SetpointPD
 from .laws.tracking import DesiredTrajectory, FilteredTracking
@@ -74,8 +76,12 @@ __all__ = [
     "Experiment",
     "FilteredTracking",
     "FlexibleJointPlant",
+    "HeldMotorSystem",
     "Metrics",
     "MotorFilter",
+    "NnmFamily",
+    "NnmLaw",
+    "NnmOrbit",
     "PaperLaw",
     "ParameterError",
     "Passive",
@@ -95,6 +101,7 @@ __all__ = [
     "Systems",
     "Trajectory",
     "TrajectoryGenerator",
+    "brake_orbit",
     "bundled_robot_names",
     "desired_amplitude",
     "desired_stiffness",
@@ -107,6 +114,7 @@ __all__ = [
     "motion_embodiment",
     "motor_energy",
     "motor_loop_margin",
+    "nnm_family",
     "run_experiment",
     "run_sweep",
     "shape_robot",

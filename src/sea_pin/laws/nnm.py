@@ -56,7 +56,7 @@ from numpy.polynomial import polynomial as P
 from scipy.interpolate import BSpline, make_interp_spline
 
 from .._validation import FloatArray, frozen, reject_unknown
-from ..dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, NnmSettings, nnm_family
+from ..dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, NnmSettings, brake_orbit, nnm_family
 from ..dynamics.rk4 import STAGE_TIMES
 from ..errors import ConfigurationError, ParameterError, SeaPinError
 from .base import Systems
@@ -68,10 +68,12 @@ if TYPE_CHECKING:
     from ..dynamics.model import SeaRobot
     from ..studies.experiment import Experiment
 
-#: Continuation settings of the law's families: the default accuracy, larger steps. The chart
-#: needs a few orbits, not a finely resolved curve; measured on paper-sim (700, 200) to 2.1
-#: rad: 12 continuation steps instead of 32, and the same orbits.
-LAW_SETTINGS = NnmSettings(max_step=0.4)
+#: Continuation settings of the law's families: the default accuracy, twice the default largest
+#: step. The chart needs a few orbits, not a finely resolved curve. Measured on paper-sim at
+#: (700, 200) Nm/rad to 2.15 rad with 1, 2, 3 and 6 landing energies: 14-17 steps instead of
+#: 28-32, and the same orbits as the default steps; steps of 0.4 jumped to another branch of
+#: brake orbits at the family's branch point near 1000 J when the landing energies were sparse.
+LAW_SETTINGS = NnmSettings(max_step=0.2)
 
 #: Orbits the chart passes through by default (the target included).
 DEFAULT_NODES = 8
@@ -335,8 +337,11 @@ def family_for(system: HeldMotorSystem, *, mode: int = 0, amplitude: float | Non
     """The NNM family of mode i, continued far enough for a target amplitude or energy.
 
     Its orbits lie at ``nodes`` energies equally spaced in sqrt(E): up to the target energy, or
-    for an amplitude target up to a margin beyond the linear estimate (extended until the
-    amplitude is reached).
+    for an amplitude target up to a margin beyond the linear estimate of its energy
+    (:func:`linear_energy`, extended until the amplitude is reached), with one more orbit at
+    that estimate. The orbit of the target amplitude is then solved from the two orbits around
+    it (:func:`orbit_with_amplitude`): they are close, so the solve stays on the family's branch
+    where other branches cross it (paper-sim has branch points).
 
     Raises:
         ParameterError: Neither or both targets, or a non-positive one.
@@ -350,16 +355,25 @@ def family_for(system: HeldMotorSystem, *, mode: int = 0, amplitude: float | Non
         if family.stop_reason == "energy reached":
             return family
         raise _short(family, f"an energy of {family.energy[-1]:.6g} J", f"{target:g} J")
-    E = _ENERGY_MARGIN * linear_energy(system, target, mode)
+    guess = linear_energy(system, target, mode)
     for _ in range(4):
-        family = nnm_family(system, mode=mode, energies=E * steps, settings=s)
+        family = nnm_family(system, mode=mode, energies=with_energy(_ENERGY_MARGIN * guess * steps, guess),
+                            settings=s)
         reached = float(family.amplitude[-1])
         if reached >= target:
             return family
         if family.stop_reason != "energy reached":
             break
-        E *= _ENERGY_MARGIN * (target / reached) ** 2
+        guess *= (target / reached) ** 2
     raise _short(family, f"an amplitude of {reached:.4g} rad", f"{target:g} rad")
+
+
+def with_energy(energies: FloatArray, extra: float) -> FloatArray:
+    """Ascending ``energies`` [J] with ``extra`` added unless one of them is within 1e-6 of it."""
+    energies = np.asarray(energies, float)
+    if np.any(np.abs(energies - extra) <= 1e-6 * extra):
+        return energies
+    return np.sort(np.append(energies, extra))
 
 
 def _short(family: NnmFamily, reached: str, target: str) -> ConfigurationError:
@@ -379,13 +393,58 @@ def _target_value(amplitude: float | None, energy: float | None) -> float:
     return value
 
 
+def orbit_with_amplitude(family: NnmFamily, amplitude: float, *, rtol: float = _SAME) -> NnmOrbit:
+    """The family's orbit with a given amplitude [rad], by the secant method in sqrt(E).
+
+    Starts from the two orbits of the family around the amplitude and stays between them; every
+    new orbit is shot from the nearest one found so far (:func:`~sea_pin.dynamics.nnm.brake_orbit`
+    with a guess), so each takes a few Newton steps: 3-5 orbits where
+    :meth:`~sea_pin.dynamics.nnm.NnmFamily.orbit_at` (Brent's method from the family's
+    interpolated guesses, to 1e-13) needs about 9 from farther guesses. The two orbits should be
+    close (:func:`family_for` makes them so): from far apart, a shot can land on another branch
+    of brake orbits with the same amplitude.
+
+    Args:
+        family: The family (amplitude increasing along it).
+        amplitude: Target amplitude [rad] within the family's range.
+        rtol: Relative tolerance on the amplitude.
+
+    Raises:
+        ParameterError: The amplitude is outside the family's range.
+        ConfigurationError: The family's amplitude does not increase, or the secant stalls.
+    """
+    amps, E = family.amplitude, family.energy
+    if np.any(np.diff(amps) <= 0):
+        raise ConfigurationError(f"the amplitude of this family is not increasing ({amps.tolist()} rad); "
+                                 "give the target by its energy instead")
+    if not amps[0] <= amplitude <= amps[-1]:
+        raise ParameterError(f"amplitude={amplitude!r} rad is outside this family's range [{amps[0]:.6g}, "
+                             f"{amps[-1]:.6g}] rad; continue the family further or ask for a value inside it")
+    k = int(np.clip(np.searchsorted(amps, amplitude), 1, len(amps) - 1))
+    lo, hi = math.sqrt(E[k - 1]), math.sqrt(E[k])
+    points = [(lo, family.orbits[k - 1]), (hi, family.orbits[k])]
+    for _ in range(20):
+        (s0, o0), (s1, o1) = points[-2], points[-1]
+        g0, g1 = o0.amplitude - amplitude, o1.amplitude - amplitude
+        if abs(g1) <= rtol * amplitude:
+            return o1
+        s = s1 - g1 * (s1 - s0) / (g1 - g0)
+        if not lo < s < hi:  # keep within the bracket of the family's orbits
+            s = 0.5 * (lo + hi)
+        near = min(points, key=lambda p: abs(p[0] - s))[1]
+        points.append((s, brake_orbit(family.system, s * s, mode=family.mode, guess=near,
+                                      settings=family.settings)))
+    raise ConfigurationError(f"the secant for amplitude {amplitude!r} rad stalled at "
+                             f"{points[-1][1].amplitude!r} rad; give the target by its energy instead")
+
+
 def nnm_chart(family: NnmFamily, *, amplitude: float | None = None, energy: float | None = None,
               nodes: int = DEFAULT_NODES) -> NnmChart:
     """The chart of a family from rest up to a target orbit (given by amplitude or energy).
 
     The target is the family's orbit at that amplitude or energy if it has one, else it is
-    solved (:meth:`~sea_pin.dynamics.nnm.NnmFamily.orbit_at`). The chart passes through up to
-    ``nodes - 1`` of the family's orbits below it, spread evenly.
+    solved (:func:`orbit_with_amplitude`, :meth:`~sea_pin.dynamics.nnm.NnmFamily.orbit_at`). The
+    chart passes through up to ``nodes - 1`` of the family's orbits below it, spread evenly.
 
     Raises:
         ParameterError: Neither or both targets; a target outside the family's range.
@@ -398,7 +457,7 @@ def nnm_chart(family: NnmFamily, *, amplitude: float | None = None, energy: floa
     if k is not None:
         target = family.orbits[k]
     elif amplitude is not None:
-        target = family.orbit_at(amplitude=value)
+        target = orbit_with_amplitude(family, value)
     else:
         target = family.orbit_at(energy=value)
     below = [o for o in family.orbits if o.energy < (1.0 - _NODE_GAP) ** 2 * target.energy]

@@ -16,15 +16,20 @@ from typing import Any
 
 from .._io import atomic_write
 from ..engine.results import json_safe
+from ..errors import SeaPinError
 from .reproduce import (
     AMPLITUDES,
     COINCIDENCE_TOL,
+    NNM_ORBITS,
     PAPER,
     QUICK_AMPLITUDES,
+    QUICK_CROSSING_MARGIN,
+    QUICK_NNM_ORBITS,
     XI_EXCITE,
     Echo,
     fmt,
     hardware_study,
+    nnm_study,
     simulation_study,
     sweep_study,
 )
@@ -37,6 +42,16 @@ def _pct(x: Any) -> str:
 
 def _pct_fine(x: Any) -> str:
     return "n/a" if x is None else f"{100 * float(x):.2f} %"
+
+
+def cell(text: Any) -> str:
+    """Text for a Markdown table cell, every ``|`` escaped by a backslash (else the row would shift)."""
+    return str(text).replace("|", "\\|")
+
+
+def table_row(cells: Any) -> str:
+    """One Markdown table row from its cells (escaped by :func:`cell`)."""
+    return "| " + " | ".join(cell(c) for c in cells) + " |"
 
 
 def report_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
@@ -86,7 +101,20 @@ def report_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         ("phase of theta_i relative to q_i, Fig. 7 [deg] (joint 1, joint 2)",
          "\"slightly phase shifted\"", fmt(f7["phase_motor_vs_link_deg"], ".4f"),
          "spring damping d = 0.01 Nms/rad and the Coriolis terms of theta_d"),
+        *_nnm_rows(numbers),
     ]
+
+
+def _nnm_rows(numbers: dict[str, Any]) -> list[tuple[str, str, str, str]]:
+    """The table row of the NNM law where the linear method's alpha has fallen to 1 (if run)."""
+    cross = ((numbers.get("nnm") or {}).get("paper-sim") or {}).get("crossing")
+    if cross is None:
+        return []
+    return [("alpha where the linear method's alpha falls to 1, motion on the NNM instead (SPEC §10)",
+             "alpha < 1 beyond the limit (§5.2)",
+             f"{fmt(cross['nnm']['alpha'], '.4f')} at {cross['amplitude']:.3f} rad "
+             f"(linear: {fmt(cross['paper']['alpha'], '.4f')})",
+             "the paper could not follow the robot's nonlinear mode; see 'Beyond the paper'")]
 
 
 def _hold_note(f6: dict[str, Any], key: str) -> str:
@@ -123,7 +151,7 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         "| quantity | paper | sea_pin | why they differ |",
         "|---|---|---|---|",
     ]
-    lines += [f"| {q} | {p} | {o} | {w} |" for q, p, o, w in report_rows(numbers)]
+    lines += [table_row(r) for r in report_rows(numbers)]
     lines += [
         "",
         "## Fig. 4-5: stiffness sweep (paper-sim)",
@@ -197,11 +225,10 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         "|---|---|---|---|---|---|---|",
     ]
     for r in ser["runs"]:
-        lines.append(
-            f"| {r['amplitude']:g} | {fmt(r.get('sustain_amplitude'), '.4f')} | "
-            f"{fmt(r['alpha'], '.4f')} | {fmt(r['beta'], '.4f')} | "
-            f"{_pct(r['eigenvalue_variation'])} | {r['status']} | "
-            f"{', '.join(r['limits_exceeded']) or r['reason'] or '-'} |")
+        lines.append(table_row((
+            f"{r['amplitude']:g}", fmt(r.get("sustain_amplitude"), ".4f"), fmt(r["alpha"], ".4f"),
+            fmt(r["beta"], ".4f"), _pct(r["eigenvalue_variation"]), r["status"],
+            ", ".join(r["limits_exceeded"]) or r["reason"] or "-")))
     lines += [
         "",
         f"* alpha crosses 1 at an eigenvalue variation of {_pct(ser['crossing_variation'])} "
@@ -258,6 +285,7 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
         "",
         "![Fig. 7 analogue](fig7_hardware.png)",
         "",
+        *nnm_section(numbers.get("nnm")),
         "## Why our numbers differ from the paper's (SPEC §8 assumptions)",
         "",
         "* **Link-1 length** (2 CoM_1 = 0.332 m / 0.084 m, assumed): it sets the coupling term "
@@ -295,6 +323,146 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
     return path
 
 
+def _both(row: dict[str, Any], key: str, spec: str) -> str:
+    """'linear / NNM' of one number of a comparison row."""
+    return f"{fmt(row['paper'][key], spec)} / {fmt(row['nnm'][key], spec)}"
+
+
+def _nnm_table(st: dict[str, Any]) -> list[str]:
+    """The comparison table of one robot: both laws at each amplitude."""
+    lines = [
+        "| amplitude [rad] | T / T_lin | alpha linear / NNM | beta linear / NNM | eigenvalue variation "
+        "linear / NNM | positive motor work per cycle linear / NNM [J] | rigid robot, same link motion, "
+        "linear / NNM [J] | peak motor torque linear / NNM [Nm] | max spring deflection linear / NNM "
+        "[rad] | limits exceeded linear / NNM |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows = [(r, "") for r in st["runs"]]
+    if st["crossing"] is not None:
+        rows.append((st["crossing"], " (linear alpha = 1)"))
+    for r, note in sorted(rows, key=lambda x: x[0]["amplitude"]):
+        p, q = r["paper"], r["nnm"]
+        lines.append(table_row((
+            f"{r['amplitude']:.3f}{note}", f"{r['period_ratio']:.4f}", _both(r, "alpha", ".3f"),
+            _both(r, "beta", ".3f"), f"{_pct(p['eigenvalue_variation'])} / {_pct(q['eigenvalue_variation'])}",
+            _both(r, "positive_work_per_cycle", ".4g"), _both(r, "rigid_positive_work_per_cycle", ".4g"),
+            _both(r, "peak_torque", ".4g"), _both(r, "max_deflection", ".3f"),
+            f"{', '.join(p['limits_exceeded']) or '-'} / {', '.join(q['limits_exceeded']) or '-'}")))
+    return lines
+
+
+def _family_line(st: dict[str, Any]) -> str:
+    fam, runs = st["family"], sorted(st["runs"], key=lambda r: r["amplitude"])
+    unstable = [E for E, ok in zip(fam["energy"], fam["stable"], strict=True) if not ok]
+    branches = ", ".join(f"{lo:.4g} and {hi:.4g} J" for lo, hi in fam["branch_points"])
+    end = ("" if fam["stop_reason"] == "energy reached"
+           else f" The continuation stopped there: {fam['stop_message']}.")
+    return (f"* The family, continued to {fam['energy'][-1]:.4g} J (amplitude "
+            f"{fam['amplitude'][-1]:.3f} rad): T / T_lin from {runs[0]['period_ratio']:.4f} to "
+            f"{runs[-1]['period_ratio']:.4f}; "
+            + (f"unstable (Floquet multipliers off the unit circle) from {min(unstable):.4g} J; "
+               if unstable else "every orbit stable; ")
+            + (f"branch points between {branches}." if branches else "no branch point.") + end)
+
+
+def _alpha_lines(st: dict[str, Any]) -> list[str]:
+    runs = sorted(st["runs"], key=lambda r: r["amplitude"])
+    estimate = ", ".join("inf" if a is None else f"{a:.3g}" for a in runs[0]["alpha_estimate"])
+    out = [
+        "* With D > 0 the motors move on the NNM only to put back what the spring damping takes. Along an "
+        "orbit the motor filter (eq. 17) reads D (dtheta_d - dq_d) + K (theta_d - q_d) = K (theta* - q_d), "
+        "so theta_d - theta* ~ (D/K) dq_d for D omega / K << 1: alpha ~ K_i / (D_i omega) for a sinusoidal "
+        f"orbit (here ({estimate}) per joint at {runs[0]['amplitude']:.3f} rad), and a harmonic k of the "
+        "orbit enters the motor motion k times more than the link motion."]
+    lower = [f"{r['amplitude']:.3f}" for r in runs if r["nnm"]["alpha"] is not None
+             and r["paper"]["alpha"] is not None and r["nnm"]["alpha"] < r["paper"]["alpha"]]
+    if not lower:
+        out.append("* The NNM law's alpha is above the linear law's at every amplitude compared.")
+        return out
+    res = [r for r in runs if r["resonant_harmonic"] is not None]
+    note = ""
+    if res:
+        big = max(res, key=lambda r: r["resonant_harmonic"]["amplitude"])
+        h = big["resonant_harmonic"]
+        note = (f" The orbits run into an internal resonance: the second linear mode is "
+                f"{fmt(st['mode_frequency_ratio'], '.3f')} times faster than the first, and harmonic "
+                f"{h['k']} of the orbit at {big['amplitude']:.3f} rad is {h['amplitude']:.3g} rad on joint "
+                f"{h['joint'] + 1}.")
+    out.append(f"* The NNM law's alpha is below the linear law's at {', '.join(lower)} rad.{note}")
+    return out
+
+
+def _energy_lines(st: dict[str, Any]) -> list[str]:
+    runs = sorted(st["runs"], key=lambda r: r["amplitude"])
+    work = [r["nnm"]["positive_work_per_cycle"] / r["paper"]["positive_work_per_cycle"] for r in runs
+            if r["nnm"]["positive_work_per_cycle"] and r["paper"]["positive_work_per_cycle"]]
+    last = runs[-1]
+    out = []
+    if work:
+        span = (fmt(work[0], ".3f") if len(work) == 1
+                else f"from {fmt(min(work), '.3f')} to {fmt(max(work), '.3f')}")
+        out.append(f"* Positive motor work per cycle, NNM / linear: {span} over the amplitudes compared.")
+    out.append(
+        "* Spring deflection: on the NNM the springs carry the motion (the motors stand nearly still when D "
+        f"is small): max |theta - q| = {fmt(last['nnm']['max_deflection'], '.3f')} rad at "
+        f"{last['amplitude']:.3f} rad (linear law: {fmt(last['paper']['max_deflection'], '.3f')} rad; "
+        f"deflection limit {fmt(min(st['deflection_limit']), 'g')} rad); the peak motor torque holds that "
+        "spring load.")
+    return out
+
+
+def _crossing_line(cross: dict[str, Any]) -> str:
+    p, q = cross["paper"], cross["nnm"]
+    return (
+        f"* Where the linear method falls below alpha = 1 (amplitude {cross['amplitude']:.3f} rad, linear "
+        f"alpha {fmt(p['alpha'], '.4f')}, eigenvalue variation {_pct(p['eigenvalue_variation'])}), the "
+        f"NNM law gives alpha = {fmt(q['alpha'], '.4f')} and beta = {fmt(q['beta'], '.4f')} (eigenvalue "
+        f"variation {_pct(q['eigenvalue_variation'])}), {fmt(q['positive_work_per_cycle'], '.4g')} J of "
+        f"positive motor work per cycle (linear: {fmt(p['positive_work_per_cycle'], '.4g')} J; the rigid "
+        f"robot on the NNM motion: {fmt(q['rigid_positive_work_per_cycle'], '.4g')} J) and a peak motor "
+        f"torque of {fmt(q['peak_torque'], '.4g')} Nm (linear: {fmt(p['peak_torque'], '.4g')} Nm). The "
+        f"orbit is {'stable' if cross['stable'] else 'unstable'}; the links follow it to "
+        f"{fmt(q['max_link_tracking_error'], '.2e')} rad.")
+
+
+def nnm_section(nnm: dict[str, Any] | None) -> list[str]:
+    """The report's section comparing the linear generator with the NNM law (empty without data)."""
+    if not nnm:
+        return []
+    lines = [
+        "## Beyond the paper: motion on the nonlinear normal mode (SPEC §10)",
+        "",
+        "The paper's generator makes the links a linear one-mode oscillator (K_d = lambda0 M(q_d)), which "
+        "the springs embody only while M(q) stays near M(q*). The NNM law (`sea-pin simulate --law nnm`, "
+        "`sea_pin.laws.nnm.NnmLaw`) takes the desired link motion from the robot's own nonlinear normal "
+        "mode instead: the family of periodic (brake) orbits of the links with the motors held at theta*, "
+        "found by shooting and pseudo-arclength continuation. From rest the energy is raised along the "
+        "family in 5 periods, held for 4 periods of the target orbit and lowered; the same motor filter and "
+        "PD track the motion. Both laws run at the same amplitude (the largest joint excursion of the "
+        "sustained motion: the linear law's amplitude target is set to the NNM orbit's) and are evaluated "
+        "over whole periods of their sustain phase. Motor work is per period of the sustained motion (the "
+        "NNM orbit's own period, T / T_lin below), for the SEA robot and for the rigid robot driven along "
+        "the same link motion (SPEC §10).",
+        "",
+    ]
+    for name, st in nnm.items():
+        title = f"### {name}, k = {fmt(st['stiffness'], 'g')} Nm/rad, d = {fmt(st['damping'], 'g')} Nms/rad"
+        lines += [title, ""]
+        if not st["runs"]:
+            lines += [f"* No orbit to compare: the family ends at {st['family']['amplitude'][-1]:.4g} rad, "
+                      f"below the first compared amplitude ({st['family']['stop_message']}).", ""]
+            continue
+        lines += [*_nnm_table(st), ""]
+        if st.get("crossing") is not None:
+            lines.append(_crossing_line(st["crossing"]))
+        elif st.get("crossing_note"):
+            lines.append(f"* No NNM run where the linear method's alpha falls to 1: {st['crossing_note']}.")
+        lines += [_family_line(st), *_alpha_lines(st), *_energy_lines(st), ""]
+    if any(st["runs"] for st in nnm.values()):
+        lines += ["![linear generator vs NNM law](nnm_comparison.png)", ""]
+    return lines
+
+
 def _gap(runs: list[dict[str, Any]], x0: float) -> tuple[float, float] | None:
     """The variations of the two runs bracketing x0 if they are more than 20 points apart."""
     var = sorted(r["eigenvalue_variation"] for r in runs if r["eigenvalue_variation"] is not None)
@@ -325,6 +493,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
         parts such as the animation).
     """
     from ..views import plotting
+    from ..views.nnm import law_comparison_figure
 
     start = time.perf_counter()
     out = Path(out_dir)
@@ -379,10 +548,25 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
         f7["animation_error"] = f"{type(exc).__name__}: {exc}"
         problems.append(f"Fig. 7 animation failed: {f7['animation_error']}")
 
-    lap("Fig. 7", t0)
+    t0 = lap("Fig. 7", t0)
+    say("Beyond the paper: the linear generator against motion on the NNM (paper-sim, paper-hw)")
+    orbits = QUICK_NNM_ORBITS if quick else NNM_ORBITS
+    nnm: dict[str, Any] = {}
+    try:
+        cross = ser["crossing_amplitude"]
+        top = QUICK_CROSSING_MARGIN * cross if quick and cross is not None else None
+        nnm["paper-sim"] = nnm_study("paper-sim", k_best, orbits=orbits, max_amplitude=top,
+                                     crossing_amplitude=cross, echo=say)
+        nnm["paper-hw"] = nnm_study("paper-hw", orbits=orbits, echo=say)
+        compared = {name: st for name, st in nnm.items() if st["runs"]}
+        if compared:
+            plotting.save_figure(law_comparison_figure(compared), out / "nnm_comparison.png")
+    except SeaPinError as exc:
+        problems.append(f"NNM comparison failed: {type(exc).__name__}: {exc}")
+    lap("NNM", t0)
     numbers = {"quick": bool(quick), "paper": {k: list(v) if isinstance(v, tuple) else v
                                               for k, v in PAPER.items()},
-               "sweep": sw, "fig6": f6, "fig7": f7, "problems": problems}
+               "sweep": sw, "fig6": f6, "fig7": f7, "nnm": nnm, "problems": problems}
     text = json.dumps(json_safe(numbers), indent=2, allow_nan=False)
     atomic_write(out / "reproduce.json", lambda f: f.write(text.encode()))
     runtime = time.perf_counter() - start

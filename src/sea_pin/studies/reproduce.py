@@ -12,6 +12,11 @@
 3. **Fig. 7** (:func:`hardware_study`): ``paper-hw`` with its bundled k = (7.0, 2.4),
    K_P = diag(1000, 1000), critically damped K_D: desired vs simulated trajectories,
    tracking errors, motor/link amplitude ratios and phase shifts, and a meshcat animation.
+4. **Beyond the paper** (:func:`nnm_study`, SPEC §10): the paper's linear one-mode generator
+   against motion on the robot's nonlinear normal mode (:class:`~sea_pin.laws.nnm.NnmLaw`) at
+   the same amplitudes, on ``paper-sim`` at the sweep's argmax and on ``paper-hw``: alpha,
+   beta, motor energy and peak motor torque, and the NNM law where the linear method's alpha
+   has fallen to 1.
 
 Every number goes to ``DIR/reproduce.json`` and beside the paper's in ``DIR/report.md``.
 All runs are deterministic; only the wall-clock runtime line of the report varies.
@@ -28,11 +33,21 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
+from ..dynamics.nnm import HeldMotorSystem, nnm_family
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import shape_robot
+from ..engine.loop import simulate
 from ..engine.metrics import window_mask
 from ..engine.results import STATUSES, RunResult
 from ..errors import ConfigurationError, ParameterError, SeaPinError
+from ..laws.nnm import (
+    DEFAULT_EXCITE_PERIODS,
+    DEFAULT_SUSTAIN_PERIODS,
+    LAW_SETTINGS,
+    NnmLaw,
+    linear_energy,
+    with_energy,
+)
 from ..laws.tracking import DesiredTrajectory
 from .experiment import DEFAULT_AMPLITUDE, Experiment, run_experiment
 from .sweep import SweepResult, run_sweep
@@ -70,6 +85,19 @@ HOLDS = ("average", "sample")
 
 #: Tolerance [rad] on max |q1 - q2| of the Fig. 6 operating point (1 kHz, continuous feed-forward).
 COINCIDENCE_TOL = 1e-6
+
+#: Orbits of the NNM family at which the linear and the NNM law are compared (full, --quick).
+NNM_ORBITS = 6
+QUICK_NNM_ORBITS = 2
+
+#: The --quick comparison on paper-sim goes this factor past the linear method's crossing
+#: amplitude instead of to :data:`NNM_MAX_AMPLITUDE` (the large orbits cost the most).
+QUICK_CROSSING_MARGIN = 1.1
+
+#: Amplitude [rad] up to which the comparison goes (by the linear estimate of its energy, so
+#: the family's last orbit comes out near it): paper-sim past the linear method's alpha = 1
+#: crossing (~1.7 rad), paper-hw past its 0.35 rad deflection limit.
+NNM_MAX_AMPLITUDE = {"paper-sim": 2.1, "paper-hw": 0.6}
 
 Echo = Callable[[str], None]
 
@@ -530,3 +558,163 @@ def hardware_study(*, echo: Echo | None = None) -> tuple[RunResult, Any, dict[st
     return res, robot, numbers
 
 
+
+
+# ------------------------------------------------------------- beyond the paper: NNM
+def run_energy(result: RunResult, period: float) -> dict[str, float | None]:
+    """Motor energy over a run's evaluation window per cycle of ``period`` [s], elastic and rigid.
+
+    The engine's :class:`~sea_pin.dynamics.energy.EnergyReport` counts cycles of the linear
+    period 2 pi / sqrt(lambda0); the NNM law's sustain motion has the orbit's own period, so its
+    per-cycle numbers are rescaled to that (a factor 1 for the paper's law).
+
+    Returns:
+        Work, copper loss and electrical energy per cycle [J], peak torque [Nm] and power [W]
+        of the elastic robot, the rigid baseline's positive work, copper loss and peak torque,
+        and the cycles in the window; ``None`` entries for a run without a window.
+    """
+    keys = ("cycles", "positive_work_per_cycle", "net_work_per_cycle", "copper_loss_per_cycle",
+            "electrical_energy_per_cycle", "peak_torque", "peak_power", "rigid_positive_work_per_cycle",
+            "rigid_copper_loss_per_cycle", "rigid_peak_torque")
+    e, m = result.energy, result.metrics
+    if e is None or m is None:
+        return dict.fromkeys(keys)
+    cycles = (m.window[1] - m.window[0]) / period
+    scale = e.cycles / cycles
+    el, rg = e.elastic, e.rigid
+    return {"cycles": cycles, "positive_work_per_cycle": el.positive_work_per_cycle * scale,
+            "net_work_per_cycle": el.net_work_per_cycle * scale,
+            "copper_loss_per_cycle": el.copper_loss_per_cycle * scale,
+            "electrical_energy_per_cycle": el.electrical_energy_per_cycle * scale,
+            "peak_torque": el.peak_torque, "peak_power": el.peak_power,
+            "rigid_positive_work_per_cycle": rg.positive_work_per_cycle * scale,
+            "rigid_copper_loss_per_cycle": rg.copper_loss_per_cycle * scale,
+            "rigid_peak_torque": rg.peak_torque}
+
+
+def _law_numbers(result: RunResult, period: float) -> dict[str, Any]:
+    """The comparison's numbers of one run (either law)."""
+    s = result.summary
+    return {"alpha": s["alpha"], "beta": _float(s["beta"]), "eigenvalue_variation": s["eigenvalue_variation"],
+            "sustain_amplitude": s["sustain_amplitude"],
+            "max_link_tracking_error": s["max_link_tracking_error"],
+            "max_motor_tracking_error": s["max_motor_tracking_error"],
+            "max_deflection": max(s["limits"]["spring_deflection"]["max"]),
+            "max_motor_torque": max(s["limits"]["motor_torque"]["max"]),
+            "period": period, **run_energy(result, period), **_status(result), "reason": s["reason"]}
+
+
+def _harmonic(fourier: FloatArray, k: int) -> dict[str, Any]:
+    """Cosine coefficient k of an orbit: its largest size over the joints [rad] and that joint."""
+    c = np.abs(np.asarray(fourier))
+    if not 0 <= k < len(c):
+        return {"k": int(k), "joint": None, "amplitude": 0.0}
+    return {"k": int(k), "joint": int(np.argmax(c[k])), "amplitude": float(np.max(c[k]))}
+
+
+def nnm_study(robot_name: str, stiffness: Sequence[float] | None = None, *, orbits: int = NNM_ORBITS,
+              max_amplitude: float | None = None, crossing_amplitude: float | None = None,
+              echo: Echo | None = None) -> dict[str, Any]:
+    """The paper's linear generator against motion on the NNM, at the same amplitudes (SPEC §10).
+
+    The NNM family of the first mode (motors held at theta*) is continued to ``orbits`` energies
+    equally spaced in sqrt(E), up to the linear estimate of the energy at ``max_amplitude``, or
+    until it ends (a fold at an internal resonance, a limit). At each orbit's amplitude the
+    paper's law (the Experiment default schedule with that amplitude target) and the NNM law
+    (:class:`~sea_pin.laws.nnm.NnmLaw` on that orbit: 5 periods of excitation, 4 sustained) run
+    on the same robot; with ``crossing_amplitude`` (where the linear method's alpha crosses 1)
+    the family gets one more orbit at the linear estimate of its energy, and both laws also run
+    at the orbit of that amplitude (:func:`~sea_pin.laws.nnm.orbit_with_amplitude`), if the
+    family reaches it. Both laws are evaluated over whole periods of their sustain phase.
+
+    Args:
+        robot_name: Bundled robot.
+        stiffness: Spring stiffness [Nm/rad] (default: the robot's).
+        orbits: Orbits compared.
+        max_amplitude: Amplitude [rad] the last orbit is sized by (default
+            :data:`NNM_MAX_AMPLITUDE`).
+        crossing_amplitude: Amplitude [rad] of the extra NNM run, or ``None``.
+        echo: Progress printer.
+
+    Returns:
+        JSON-ready numbers: the family (energies, amplitudes, periods, stability, branch points),
+        ``runs`` (one row per orbit: ``paper`` and ``nnm`` numbers of :func:`run_energy` and the
+        embodiment, tracking and limit numbers), ``crossing`` (a row, or ``None``) and
+        ``crossing_note`` (why there is no crossing row, when the family ends before it).
+    """
+    sea = {} if stiffness is None else {"stiffness": [float(k) for k in stiffness]}
+    base = Experiment(robot=robot_name, sea=sea)
+    robot = base.load_robot()
+    lam = shape_robot(robot).lambda0
+    t_lin = 2.0 * math.pi / math.sqrt(lam)
+    top = NNM_MAX_AMPLITUDE[robot_name] if max_amplitude is None else float(max_amplitude)
+    system = HeldMotorSystem(robot.model, robot.params.stiffness, robot.q_star, np.full(robot.n, np.inf),
+                             name=robot.name)
+    # the continuation may end early (a fold at an internal resonance): compare where it got to
+    nodes = linear_energy(system, top) * (np.arange(1, orbits + 1) / orbits) ** 2
+    energies = (nodes if crossing_amplitude is None
+                else with_energy(nodes, linear_energy(system, crossing_amplitude)))
+    family = nnm_family(system, energies=energies, settings=LAW_SETTINGS)
+    periods = DEFAULT_EXCITE_PERIODS + DEFAULT_SUSTAIN_PERIODS + 1.0
+    lam_modes = system.linear_modes()[0]
+    omega2 = float(np.sqrt(lam_modes[1])) if len(lam_modes) > 1 else None
+    longest = float(np.max(family.period))
+
+    def compare(amplitude: float, energy: float | None, period: float | None) -> dict[str, Any]:
+        law = (NnmLaw(energy=energy, family=family) if energy is not None
+               else NnmLaw(amplitude, family=family))
+        nnm = simulate(robot, law, round(periods * (period or longest), 3))
+        if nnm.error is not None:
+            raise nnm.error
+        orbit = law.target(0)
+        schedule = DampingSchedule.excite_sustain_stop(amplitude=orbit.amplitude)
+        # the stop phase is not evaluated: one period of it (as in the sweep)
+        length = run_length(lam, orbit.amplitude, tail_periods=1.0)
+        paper = run_experiment(base.replace(schedule=schedule, duration=length), robot=robot)
+        row: dict[str, Any] = {
+            "amplitude": orbit.amplitude, "energy": orbit.energy, "period": orbit.period,
+            "period_ratio": orbit.period / t_lin, "stable": orbit.stable,
+            # the harmonic nearest to the second linear mode (internal resonance k omega ~ omega_2)
+            "resonant_harmonic": (None if omega2 is None else
+                                  _harmonic(orbit.fourier, max(2, round(omega2 / orbit.omega)))),
+            # the NNM law's alpha per joint for a sinusoidal orbit, K_i / (D_i omega) (None: D_i = 0)
+            "alpha_estimate": [None if d == 0 else float(k / (d * orbit.omega))
+                               for k, d in zip(robot.params.stiffness, robot.params.damping, strict=True)],
+            "paper": _law_numbers(paper, t_lin), "nnm": _law_numbers(nnm, orbit.period)}
+        if echo:
+            echo(f"  {robot_name} {row['amplitude']:.3f} rad: alpha paper "
+                 f"{fmt(row['paper']['alpha'], '.3f')}, NNM {fmt(row['nnm']['alpha'], '.3f')}")
+        return row
+
+    # the comparison's orbits; the one at the linear estimate of the crossing only brackets it
+    rows = [compare(o.amplitude, o.energy, o.period) for o in family.orbits[1:]
+            if np.any(np.abs(nodes - o.energy) <= 1e-9 * o.energy)]
+    crossing, beyond = None, None
+    if crossing_amplitude is not None:
+        if float(crossing_amplitude) <= float(family.amplitude[-1]):
+            crossing = compare(float(crossing_amplitude), None, None)
+        else:
+            beyond = (f"the linear method's alpha = 1 amplitude {float(crossing_amplitude):.4g} rad is "
+                      f"beyond the family, which ends at {float(family.amplitude[-1]):.4g} rad "
+                      f"({family.stop_message})")
+    return {
+        "robot": robot_name,
+        "stiffness": robot.params.stiffness.tolist(),
+        "damping": robot.params.damping.tolist(),
+        "lambda0": lam,
+        "linear_period": t_lin,
+        "mode_frequency_ratio": None if omega2 is None else omega2 / float(np.sqrt(lam_modes[0])),
+        "deflection_limit": np.asarray(robot.params.deflection_limit, float).tolist(),
+        "torque_limit": np.asarray(robot.params.torque_limit, float).tolist(),
+        "family": {"energy": family.energy.tolist(), "amplitude": family.amplitude.tolist(),
+                   "period": family.period.tolist(), "stable": family.stable.tolist(),
+                   "branch_points": [list(b) for b in family.branch_points],
+                   "stop_reason": family.stop_reason, "stop_message": family.stop_message,
+                   "harmonics": [len(o.fourier) for o in family.orbits]},
+        "runs": rows,
+        "crossing": crossing,
+        "crossing_amplitude": None if crossing_amplitude is None else float(crossing_amplitude),
+        "crossing_note": beyond,
+        "nnm_alpha_above_paper": all(r["nnm"]["alpha"] is not None and r["paper"]["alpha"] is not None
+                                     and r["nnm"]["alpha"] > r["paper"]["alpha"] for r in rows),
+    }

@@ -33,6 +33,7 @@ __all__ = [
     "export_family_html",
     "family_motion",
     "generator_figure",
+    "law_comparison_figure",
     "orbit_shapes_figure",
     "pick_orbits",
     "save_family_figures",
@@ -162,6 +163,63 @@ def orbit_shapes_figure(family: NnmFamily, orbits: int = 6) -> Figure:
         axes[rows - 1, c].set_xlabel("t / T [-]")
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"{family.system.name}: orbits of mode {family.mode}", fontsize=10)
+    return fig
+
+
+def law_comparison_figure(studies: dict[str, dict[str, Any]]) -> Figure:
+    """The paper's linear generator against the NNM law, per robot, against the amplitude.
+
+    Rows: motion embodiment alpha (alpha = 1 dashed; the NNM run where the linear method
+    crosses 1 starred), stiffness embodiment beta, positive motor work per cycle (the rigid
+    robot on the same link motion dotted) and peak motor torque in the evaluation window (the
+    torque limit dashed); the spring-deflection limit is a vertical line. One column per robot.
+
+    Args:
+        studies: Robot name -> the numbers of :func:`sea_pin.studies.reproduce.nnm_study`.
+
+    Raises:
+        ConfigurationError: No study, or a study without runs.
+    """
+    if not studies or any(not st.get("runs") for st in studies.values()):
+        raise ConfigurationError("law_comparison_figure needs at least one study with runs (nnm_study)")
+    fig, axes = _figure(4, len(studies), (5.2 * len(studies), 11.0), sharex="col")
+    laws = (("paper", "C0", "o", "paper (linear one-mode)"), ("nnm", "C3", "s", "NNM law"))
+    for col, (name, st) in enumerate(studies.items()):
+        runs = sorted(st["runs"], key=lambda r: r["amplitude"])
+        amp = np.array([r["amplitude"] for r in runs])
+
+        def series(law: str, key: str, rows: list[dict[str, Any]] = runs) -> FloatArray:
+            return np.array([np.nan if r[law][key] is None else r[law][key] for r in rows], float)
+
+        for law, color, marker, label in laws:
+            axes[0, col].plot(amp, series(law, "alpha"), marker + "-", color=color, label=label)
+            axes[1, col].plot(amp, series(law, "beta"), marker + "-", color=color, label=label)
+            axes[2, col].plot(amp, series(law, "positive_work_per_cycle"), marker + "-", color=color,
+                              label=f"{label}, SEA")
+            axes[2, col].plot(amp, series(law, "rigid_positive_work_per_cycle"), ":", color=color,
+                              label=f"{label}, rigid robot")
+            axes[3, col].plot(amp, series(law, "peak_torque"), marker + "-", color=color, label=label)
+        cross = st.get("crossing")
+        if cross is not None and cross["nnm"]["alpha"] is not None:
+            axes[0, col].plot([cross["amplitude"]], [cross["nnm"]["alpha"]], "*", color="C3", ms=12,
+                              label=f"NNM where linear alpha = 1 ({cross['amplitude']:.3g} rad)")
+        axes[0, col].axhline(1.0, color="k", lw=0.8, ls="--")
+        axes[3, col].axhline(max(st["torque_limit"]), color="0.4", lw=0.8, ls="--", label="torque limit")
+        for ax in axes[:, col]:
+            ax.axvline(min(st["deflection_limit"]), color="0.6", lw=0.8, ls=":")
+            ax.grid(alpha=0.3)
+        axes[0, col].set_title(f"{name}, k = {tuple(st['stiffness'])} Nm/rad, "
+                               f"d = {tuple(st['damping'])} Nms/rad", fontsize=9)
+        axes[2, col].set_yscale("log")
+        axes[3, col].set_xlabel("amplitude (largest joint excursion) [rad]")
+        for ax in axes[:, col]:
+            ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel(r"motion embodiment $\alpha$ [-]")
+    axes[1, 0].set_ylabel(r"stiffness embodiment $\beta$ [-]")
+    axes[2, 0].set_ylabel("positive motor work per cycle [J]")
+    axes[3, 0].set_ylabel("peak motor torque [Nm]")
+    fig.suptitle("linear one-mode generator vs motion on the nonlinear normal mode "
+                 "(dotted vertical: spring-deflection limit)", fontsize=10)
     return fig
 
 
