@@ -89,6 +89,10 @@ OPTIONS = ("amplitude", "energy", "excite_periods", "sustain_periods", "stop_per
 #: A family orbit within this relative distance of the target (energy or amplitude) is the target.
 _SAME = 1e-9
 
+#: An amplitude target is solved from a family orbit within this relative energy of it
+#: (:func:`orbit_with_amplitude`; else the continuation lands there first).
+_BRACKET = 0.02
+
 #: Orbits closer than this to the target in x = sqrt(E / E_T) are not used as extra nodes.
 _NODE_GAP = 0.02
 
@@ -339,9 +343,7 @@ def family_for(system: HeldMotorSystem, *, mode: int = 0, amplitude: float | Non
     Its orbits lie at ``nodes`` energies equally spaced in sqrt(E): up to the target energy, or
     for an amplitude target up to a margin beyond the linear estimate of its energy
     (:func:`linear_energy`, extended until the amplitude is reached), with one more orbit at
-    that estimate. The orbit of the target amplitude is then solved from the two orbits around
-    it (:func:`orbit_with_amplitude`): they are close, so the solve stays on the family's branch
-    where other branches cross it (paper-sim has branch points).
+    that estimate, near which :func:`orbit_with_amplitude` then finds the target.
 
     Raises:
         ParameterError: Neither or both targets, or a non-positive one.
@@ -396,13 +398,15 @@ def _target_value(amplitude: float | None, energy: float | None) -> float:
 def orbit_with_amplitude(family: NnmFamily, amplitude: float, *, rtol: float = _SAME) -> NnmOrbit:
     """The family's orbit with a given amplitude [rad], by the secant method in sqrt(E).
 
-    Starts from the two orbits of the family around the amplitude and stays between them; every
-    new orbit is shot from the nearest one found so far (:func:`~sea_pin.dynamics.nnm.brake_orbit`
-    with a guess), so each takes a few Newton steps: 3-5 orbits where
-    :meth:`~sea_pin.dynamics.nnm.NnmFamily.orbit_at` (Brent's method from the family's
-    interpolated guesses, to 1e-13) needs about 9 from farther guesses. The two orbits should be
-    close (:func:`family_for` makes them so): from far apart, a shot can land on another branch
-    of brake orbits with the same amplitude.
+    The amplitude grows smoothly with sqrt(E) along a family, so interpolating it between the
+    two orbits around the target estimates the target's energy closely (paper-sim at 1.7 rad:
+    0.03 %). If no orbit of the family lies within 2 % of that estimate, the continuation is
+    run again with one more landing energy there (:func:`~sea_pin.dynamics.nnm.nnm_family`):
+    a Newton solve started far from the target can converge onto another branch of brake
+    orbits with the same amplitude where one crosses the family (paper-sim has two branch
+    points), while the continuation follows the family through them. The secant then starts
+    from the two orbits around the target and stays between them, every new orbit shot from
+    the nearest one found so far (:func:`~sea_pin.dynamics.nnm.brake_orbit` with a guess).
 
     Args:
         family: The family (amplitude increasing along it).
@@ -413,7 +417,7 @@ def orbit_with_amplitude(family: NnmFamily, amplitude: float, *, rtol: float = _
         ParameterError: The amplitude is outside the family's range.
         ConfigurationError: The family's amplitude does not increase, or the secant stalls.
     """
-    amps, E = family.amplitude, family.energy
+    amps = family.amplitude
     if np.any(np.diff(amps) <= 0):
         raise ConfigurationError(f"the amplitude of this family is not increasing ({amps.tolist()} rad); "
                                  "give the target by its energy instead")
@@ -421,8 +425,18 @@ def orbit_with_amplitude(family: NnmFamily, amplitude: float, *, rtol: float = _
         raise ParameterError(f"amplitude={amplitude!r} rad is outside this family's range [{amps[0]:.6g}, "
                              f"{amps[-1]:.6g}] rad; continue the family further or ask for a value inside it")
     k = int(np.clip(np.searchsorted(amps, amplitude), 1, len(amps) - 1))
+    s_lo, s_hi = np.sqrt(family.energy[k - 1 : k + 1])
+    estimate = float(s_lo + (amplitude - amps[k - 1]) / (amps[k] - amps[k - 1]) * (s_hi - s_lo)) ** 2
+    if np.min(np.abs(family.energy - estimate)) > _BRACKET * estimate:
+        landings = with_energy(family.energy[1:], estimate)
+        family = nnm_family(family.system, mode=family.mode, energies=landings,
+                            start_energy=float(family.energy[0]), settings=family.settings)
+        amps = family.amplitude
+        k = int(np.clip(np.searchsorted(amps, amplitude), 1, len(amps) - 1))
+    E = family.energy
     lo, hi = math.sqrt(E[k - 1]), math.sqrt(E[k])
     points = [(lo, family.orbits[k - 1]), (hi, family.orbits[k])]
+    points.sort(key=lambda p: -abs(p[1].amplitude - amplitude))  # the nearer one last
     for _ in range(20):
         (s0, o0), (s1, o1) = points[-2], points[-1]
         g0, g1 = o0.amplitude - amplitude, o1.amplitude - amplitude
