@@ -433,8 +433,8 @@ def test_report_section_and_figure(hw_study, tmp_path):
     text = "\n".join(lines)
     assert text.startswith("## Beyond the paper: motion on the nonlinear normal mode")
     table = [ln for ln in lines if ln.startswith("| 0.")]
-    assert len(table) == 3 and any("(linear alpha = 1)" in ln for ln in table)
-    assert all(ln.count(" | ") == 9 for ln in table)  # ten cells, no pipe of a value shifts them
+    assert len(table) == 6 and sum("(linear alpha = 1)" in ln for ln in table) == 2  # two tables
+    assert all(ln.count(" | ") == 7 for ln in table)  # eight cells, no pipe of a value shifts them
     assert "above the linear law's at every amplitude" in text
     assert report.nnm_section(None) == [] and report.nnm_section({}) == []
     folded = {**hw_study, "runs": [], "crossing": None}

@@ -20,10 +20,10 @@ period later, so :math:`c_k(-x) = (-1)^k c_k(x)`: near rest the harmonic k grows
 chart interpolates the coefficients of the family's orbits (mirrored to negative x, with the
 rest configuration at x = 0) by a quintic spline in x, which is C^4, passes through every
 orbit exactly and, unlike one polynomial through all orbits, does not oscillate where the
-orbits change quickly (paper-sim: its 7th harmonic runs into the second mode, which is 7.0
-times faster, and grows to 0.3 rad at 2 rad amplitude). The frequency of the family is a
-smooth backbone; it is an even polynomial in x, exact at rest (the linear frequency) and at
-the target, least squares through the other orbits.
+orbits change quickly (paper-sim at (700, 200) Nm/rad: the second linear mode is 6.96 times
+faster than the first, and the orbits' 7th harmonic grows to 0.3 rad at 2 rad amplitude).
+The frequency of the family is a smooth backbone; it is an even polynomial in x, exact at rest
+(the linear frequency) and at the target, least squares through the other orbits.
 
 **Time law** (:class:`NnmMotion`). x(t) rises from 0 to 1 over the excitation, stays 1 for
 whole periods of the target orbit (the sustain phase), and falls back to 0, each ramp the
@@ -93,11 +93,14 @@ _SAME = 1e-9
 #: (:func:`orbit_with_amplitude`; else the continuation lands there first).
 _BRACKET = 0.02
 
-#: Orbits closer than this to the target in x = sqrt(E / E_T) are not used as extra nodes.
+#: Orbits closer than this to the target or to rest in x = sqrt(E / E_T) are not chart nodes.
 _NODE_GAP = 0.02
 
 #: Margin on the linear estimate of the energy at which the family reaches an amplitude.
 _ENERGY_MARGIN = 1.3
+
+#: Times evaluated at once by :meth:`NnmMotion.evaluate` (memory: a few (block, harmonics) arrays).
+_BLOCK = 1024
 
 # The C^4 ramp S(u) = 126 u^5 - 420 u^6 + 540 u^7 - 315 u^8 + 70 u^9 (power coefficients).
 _RAMP = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 126.0, -420.0, 540.0, -315.0, 70.0])
@@ -118,7 +121,7 @@ def ramp(u: FloatArray, order: int = 4) -> FloatArray:
         order: Highest derivative.
 
     Returns:
-        Shape (order + 1, *u.shape): :math:`d^j S/du^j`, j = 0 .. order.
+        Shape ``(order + 1, *u.shape)``: :math:`d^j S/du^j`, j = 0 .. order.
     """
     u = np.asarray(u, float)
     inside = (u > 0.0) & (u < 1.0)
@@ -150,6 +153,8 @@ def chain_rule(f: Sequence[FloatArray], inner: Sequence[FloatArray]) -> list[Flo
         :math:`f, \dot f, \ldots, f^{(m)}`.
     """
     m = len(f) - 1
+    if m > 4:
+        raise ParameterError(f"chain_rule handles derivatives up to the fourth, got {m}")
     y = list(inner)
     out = [f[0]]
     if m >= 1:
@@ -161,8 +166,6 @@ def chain_rule(f: Sequence[FloatArray], inner: Sequence[FloatArray]) -> list[Flo
     if m >= 4:
         out.append(f[4] * y[0] ** 4 + 6.0 * f[3] * y[0] ** 2 * y[1]
                    + f[2] * (3.0 * y[1] ** 2 + 4.0 * y[0] * y[2]) + f[1] * y[3])
-    if m > 4:
-        raise ParameterError(f"chain_rule handles derivatives up to the fourth, got {m}")
     return out
 
 
@@ -263,13 +266,13 @@ class NnmChart:
         return np.stack((c.sum(axis=1), np.einsum("k,bkn->bn", sign, c)))
 
     def basis(self, x: FloatArray, order: int) -> FloatArray:
-        """The spline's basis functions and their x-derivatives at x, shape (order + 1, *x.shape, Nb)."""
+        """The spline's basis functions and their x-derivatives at x, ``(order + 1, *x.shape, Nb)``."""
         x = np.asarray(x, float)
         zero = np.zeros((*x.shape, self.coefficients.shape[0]))
         return np.stack([self._spline(x, nu=j) if j <= self.degree else zero for j in range(order + 1)])
 
     def frequency(self, x: FloatArray, order: int = 0) -> FloatArray:
-        """omega(x) [rad/s] and its x-derivatives, shape (order + 1, *x.shape)."""
+        """omega(x) [rad/s] and its x-derivatives, shape ``(order + 1, *x.shape)``."""
         x = np.asarray(x, float)
         out = np.empty((order + 1, *x.shape))
         c = np.asarray(self.omega)
@@ -279,7 +282,7 @@ class NnmChart:
         return out
 
     def series(self, x: FloatArray) -> FloatArray:
-        """The cosine-series coefficients c_k(x) [rad], shape (*x.shape, H, n)."""
+        """The cosine-series coefficients c_k(x) [rad], shape ``(*x.shape, H, n)``."""
         return np.einsum("...b,bkn->...kn", self.basis(x, 0)[0], self.coefficients)
 
     def amplitude(self, x: FloatArray) -> FloatArray:
@@ -458,7 +461,8 @@ def nnm_chart(family: NnmFamily, *, amplitude: float | None = None, energy: floa
 
     The target is the family's orbit at that amplitude or energy if it has one, else it is
     solved (:func:`orbit_with_amplitude`, :meth:`~sea_pin.dynamics.nnm.NnmFamily.orbit_at`). The
-    chart passes through up to ``nodes - 1`` of the family's orbits below it, spread evenly.
+    chart passes through up to ``nodes - 1`` of the family's orbits below it (above 2 % of the
+    target in x = sqrt(E / E_T)), spread evenly.
 
     Raises:
         ParameterError: Neither or both targets; a target outside the family's range.
@@ -474,7 +478,9 @@ def nnm_chart(family: NnmFamily, *, amplitude: float | None = None, energy: floa
         target = orbit_with_amplitude(family, value)
     else:
         target = family.orbit_at(energy=value)
-    below = [o for o in family.orbits if o.energy < (1.0 - _NODE_GAP) ** 2 * target.energy]
+    # the family's nearly linear start orbit adds nothing to the rest configuration at x = 0
+    below = [o for o in family.orbits
+             if _NODE_GAP**2 * target.energy < o.energy < (1.0 - _NODE_GAP) ** 2 * target.energy]
     if len(below) > nodes - 1:
         pick = np.linspace(0, len(below) - 1, int(nodes) - 1) if nodes > 1 else np.zeros(0)
         below = [below[i] for i in sorted({int(round(j)) for j in pick})]
@@ -527,7 +533,7 @@ class NnmMotion:
         return self.excite + self.sustain + self.stop
 
     def schedule(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """x(t) and the phase phi(t) with their time derivatives up to the fourth, (5, *t.shape) each.
+        """x(t) and the phase phi(t) with their time derivatives up to the fourth, ``(5, *t.shape)`` each.
 
         x = S(t / T_e) - S((t - t_stop) / T_s); phi = int_0^t omega(x) dt [rad].
         """
@@ -562,14 +568,20 @@ class NnmMotion:
             order: Highest time derivative (<= 4).
 
         Returns:
-            ``(q, amplitude)``: shape (order + 1, *S, n) [rad/s^j] and S [rad].
+            ``(q, amplitude)``: shape ``(order + 1, *S, n)`` [rad/s^j] and S [rad].
         """
         if not 0 <= order <= 4:
             raise ParameterError(f"order={order!r} must be 0 .. 4")
         t = np.asarray(t, float)
-        shape = t.shape
         tf = t.reshape(-1)
-        x, phi = self.schedule(tf)
+        out = np.empty((order + 1, len(tf), self.chart.n))
+        amplitude = np.empty(len(tf))
+        for i in range(0, len(tf), _BLOCK):  # bounded memory: (block, harmonics) arrays
+            out[:, i : i + _BLOCK], amplitude[i : i + _BLOCK] = self._evaluate(tf[i : i + _BLOCK], order)
+        return out.reshape(order + 1, *t.shape, self.chart.n), amplitude.reshape(t.shape)
+
+    def _evaluate(self, t: FloatArray, order: int) -> tuple[FloatArray, FloatArray]:
+        x, phi = self.schedule(t)
         chart = self.chart
         B = chart.basis(x[0], order)  # (order + 1, T, Nb)
         weights = chain_rule(list(B), [d[:, None] for d in x[1:]])  # time derivatives of the basis weights
@@ -582,11 +594,11 @@ class NnmMotion:
         # in the same order whatever the number of samples, so chunking does not change a bit
         flat = chart._harmonic_major
         Y = [np.einsum("pk,ck->pc", T, flat).reshape(-1, Nb, n) for T in trig]
-        out = np.zeros((order + 1, len(tf), n))
+        out = np.zeros((order + 1, len(t), n))
         for j in range(order + 1):
             for m in range(j + 1):
                 out[j] += math.comb(j, m) * np.einsum("pb,pbn->pn", weights[m], Y[j - m])
-        return out.reshape(order + 1, *shape, n), chart._amplitude(B[0]).reshape(shape)
+        return out, chart._amplitude(B[0])
 
 
 def nnm_motion(chart: NnmChart, dt: float, *, excite_periods: float = DEFAULT_EXCITE_PERIODS,

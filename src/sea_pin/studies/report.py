@@ -329,25 +329,39 @@ def _both(row: dict[str, Any], key: str, spec: str) -> str:
 
 
 def _nnm_table(st: dict[str, Any]) -> list[str]:
-    """The comparison table of one robot: both laws at each amplitude."""
-    lines = [
-        "| amplitude [rad] | T / T_lin | alpha linear / NNM | beta linear / NNM | eigenvalue variation "
-        "linear / NNM | positive motor work per cycle linear / NNM [J] | rigid robot, same link motion, "
-        "linear / NNM [J] | peak motor torque linear / NNM [Nm] | max spring deflection linear / NNM "
-        "[rad] | limits exceeded linear / NNM |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    """The comparison tables of one robot, both laws at each amplitude: embodiment, then energy."""
     rows = [(r, "") for r in st["runs"]]
     if st["crossing"] is not None:
         rows.append((st["crossing"], " (linear alpha = 1)"))
-    for r, note in sorted(rows, key=lambda x: x[0]["amplitude"]):
+    rows.sort(key=lambda x: x[0]["amplitude"])
+    lines = [
+        "| amplitude [rad] | T / T_lin | alpha linear / NNM | beta linear / NNM | eigenvalue variation "
+        "linear / NNM | max spring deflection linear / NNM [rad] | max link tracking error linear / NNM "
+        "[rad] | limits exceeded linear / NNM |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r, note in rows:
         p, q = r["paper"], r["nnm"]
         lines.append(table_row((
             f"{r['amplitude']:.3f}{note}", f"{r['period_ratio']:.4f}", _both(r, "alpha", ".3f"),
             _both(r, "beta", ".3f"), f"{_pct(p['eigenvalue_variation'])} / {_pct(q['eigenvalue_variation'])}",
-            _both(r, "positive_work_per_cycle", ".4g"), _both(r, "rigid_positive_work_per_cycle", ".4g"),
-            _both(r, "peak_torque", ".4g"), _both(r, "max_deflection", ".3f"),
+            _both(r, "max_deflection", ".3f"), _both(r, "max_link_tracking_error", ".1e"),
             f"{', '.join(p['limits_exceeded']) or '-'} / {', '.join(q['limits_exceeded']) or '-'}")))
+    lines += [
+        "",
+        "Motor energy per period of the sustained motion, linear / NNM [J], and the peak motor torque in "
+        "the window [Nm]; the rigid robot is driven along the same link motion (SPEC §10):",
+        "",
+        "| amplitude [rad] | positive work | net work | copper loss | rigid robot: positive work | rigid "
+        "robot: copper loss | peak motor torque | rigid robot: peak torque |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r, note in rows:
+        lines.append(table_row((
+            f"{r['amplitude']:.3f}{note}", *(_both(r, key, ".4g") for key in (
+                "positive_work_per_cycle", "net_work_per_cycle", "copper_loss_per_cycle",
+                "rigid_positive_work_per_cycle", "rigid_copper_loss_per_cycle", "peak_torque",
+                "rigid_peak_torque")))))
     return lines
 
 
