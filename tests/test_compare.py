@@ -98,15 +98,15 @@ def test_a_single_run_drives_the_perturbed_plant_with_the_nominal_law():
 # --------------------------------------------------------------------------- compare
 @pytest.fixture(scope="module")
 def pm10():
-    """paper and threshold on paper-hw with +10 % and with -10 % stiffness error."""
-    return {sign: compare_laws("paper-hw", ("paper", "threshold"), duration=3.5,
+    """paper, threshold and nnm on paper-hw with +10 % and with -10 % stiffness error."""
+    return {sign: compare_laws("paper-hw", ("paper", "threshold", "nnm"), duration=3.5,
                                plant_error=PlantError.parse(f"stiffness={sign}10%"))
             for sign in ("+", "-")}
 
 
 def test_compare_nominal_numbers(pm10):
     c = pm10["+"]
-    assert c.laws == ("paper", "threshold") and c.amplitude == 0.15
+    assert c.laws == ("paper", "threshold", "nnm") and c.amplitude == 0.15
     for name in c.laws:
         m = c.runs[name].nominal
         assert m["status"] == "ok" and m["bounded"]
@@ -119,18 +119,22 @@ def test_compare_nominal_numbers(pm10):
     paper = c.runs["paper"].nominal
     assert paper["beta"] == pytest.approx(paper["beta_measured"], rel=1e-3)  # the links follow q_d
     assert c.runs["threshold"].nominal["beta"] is None
+    # the NNM law lands on the orbit of the target amplitude itself (measured -1.3e-7)
+    assert abs(c.runs["nnm"].nominal["amplitude_error"]) < 1e-6
 
 
 @pytest.mark.parametrize("sign", ["+", "-"])
 def test_compare_reports_amplitude_error_and_boundedness_under_stiffness_error(pm10, sign):
     # measured: paper +1.2 % at +10 %, -5.9 % at -10 % (the model-based law follows its model, not
-    # the plant); threshold below 1e-5 either way (its loop closes on the measured amplitude)
+    # the plant); threshold below 1e-5 either way (its loop closes on the measured amplitude); nnm
+    # -1.9 % at +10 %, -17 % at -10 % (its motion is the model's orbit, the plant's differs)
     c = pm10[sign]
-    paper, threshold = (c.runs[name].draws[0] for name in ("paper", "threshold"))
-    assert paper["bounded"] and threshold["bounded"]
-    assert paper["status"] == threshold["status"] == "ok"
+    paper, threshold, nnm = (c.runs[name].draws[0] for name in ("paper", "threshold", "nnm"))
+    assert paper["bounded"] and threshold["bounded"] and nnm["bounded"]
+    assert paper["status"] == threshold["status"] == nnm["status"] == "ok"
     assert 1e-2 < abs(paper["amplitude_error"]) < 0.1
     assert abs(threshold["amplitude_error"]) < 1e-4
+    assert 1e-2 < -nnm["amplitude_error"] < (0.05 if sign == "+" else 0.25)
     d = c.to_dict()
     assert d["plant_error"] == {"stiffness": 0.1 if sign == "+" else -0.1, "draws": 1, "seed": 0}
     assert d["laws"]["paper"]["spread"]["bounded"] == 1
@@ -142,12 +146,12 @@ def test_compare_writes_its_folder(pm10, tmp_path):
     names = ["amplitude.png", "compare.json", "energy.png", "report.md", "spread.png"]
     assert sorted(p.name for p in out.iterdir()) == names
     data = json.loads((out / "compare.json").read_text())
-    assert set(data["laws"]) == {"paper", "threshold"} and data["robot"] == "paper-hw"
+    assert set(data["laws"]) == {"paper", "threshold", "nnm"} and data["robot"] == "paper-hw"
     nominal = data["laws"]["threshold"]["nominal"]
     assert {"time_to_target", "amplitude_error", "alpha", "beta", "energy", "bounded"} <= set(nominal)
     assert set(nominal["energy"]) == {"elastic", "rigid", "cycles", "net_work", "damping_loss"}
     report = (out / "report.md").read_text()
-    assert "| paper | ok |" in report and "| threshold | ok |" in report
+    assert "| paper | ok |" in report and "| threshold | ok |" in report and "| nnm | ok |" in report
     assert "## Model error: stiffness=+10%" in report
     assert "![spread.png](spread.png)" in report
 

@@ -22,6 +22,7 @@ Subpackages, in the order of the data flow:
 """
 
 from .dynamics.model import SeaRobot
+from .dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, brake_orbit, nnm_family
 from .dynamics.parameters import SeaParameters
 from .dynamics.plant import FlexibleJointPlant
 from .dynamics.robots import bundled_robot_names, load_robot
@@ -56,6 +57,7 @@ from .errors import (
 from .laws.base import Command, Controller, PlantState, Reference, Systems
 from .laws.generator import Seed
 from .laws.motor_filter import MotorFilter
+from .laws.nnm import NnmLaw
 from .laws.paper import PaperLaw, TrajectoryGenerator
 from .laws.passive import Passive, SetpointPD
 from .laws.threshold import ThresholdLaw
@@ -80,8 +82,12 @@ __all__ = [
     "Experiment",
     "FilteredTracking",
     "FlexibleJointPlant",
+    "HeldMotorSystem",
     "Metrics",
     "MotorFilter",
+    "NnmFamily",
+    "NnmLaw",
+    "NnmOrbit",
     "PaperLaw",
     "ParameterError",
     "Passive",
@@ -103,6 +109,7 @@ __all__ = [
     "ThresholdLaw",
     "Trajectory",
     "TrajectoryGenerator",
+    "brake_orbit",
     "bundled_robot_names",
     "compare_laws",
     "desired_amplitude",
@@ -116,6 +123,7 @@ __all__ = [
     "motion_embodiment",
     "motor_energy",
     "motor_loop_margin",
+    "nnm_family",
     "run_experiment",
     "run_sweep",
     "shape_robot",
