@@ -524,7 +524,8 @@ class Engine:
             status = "limit" if exceeded else "ok"
             reason = "" if not exceeded else "limits exceeded: " + ", ".join(exceeded)
         max_amp, sustain_amp = self.acc.amplitudes(b)
-        energy = None if metrics is None or not self.account_energy else self.energy.report(b, metrics.window)
+        energy = (None if metrics is None or not self.account_energy
+                  else self.energy.report(b, metrics.window, law.cycle_period(b)))
         trajectory = None
         if s.keep:
             XS = np.concatenate([a for a, _ in kept])[:, b]

@@ -429,7 +429,8 @@ class EnergyAccumulator:
     Args:
         params: Stacked plant parameters (B, n): ``gear_ratio``, ``torque_constant``,
             ``gearbox_efficiency``, ``winding_resistance``, ``damping``, ``motor_inertia``.
-        period: Oscillation period of each system [s] (B,) (cycles in the window).
+        period: Linear oscillation period of each system [s] (B,): cycles in the window unless the
+            law gives its own (:meth:`~sea_pin.laws.base.Controller.cycle_period`).
         rnea: The plant's batched inverse dynamics (rigid baseline).
     """
 
@@ -532,9 +533,9 @@ class EnergyAccumulator:
         for key, acc in self.rigid.items():
             acc.add(t, values[key], in_w)
 
-    def report(self, b: int, window: tuple[float, float]) -> en.EnergyReport:
-        """System b's energy over its window."""
-        cycles = (window[1] - window[0]) / float(self.period[b])
+    def report(self, b: int, window: tuple[float, float], period: float | None = None) -> en.EnergyReport:
+        """System b's energy over its window, per cycle of ``period`` [s] (default the linear one)."""
+        cycles = (window[1] - window[0]) / float(self.period[b] if period is None else period)
         keys = ("positive", "net", "copper", "electrical")
         e_int = [float(self.window[k][b]) for k in keys]
         r_int = [float(self.rigid[k].total[b]) for k in keys]

@@ -214,6 +214,14 @@ class Controller:
         """Law-specific numbers of system b for the run's summary (JSON-safe); default none."""
         return {}
 
+    def cycle_period(self, b: int) -> float | None:
+        """Period of the oscillation system b sustains in its window [s], or ``None`` (default).
+
+        The energy report divides the window's work by it (``*_per_cycle``); ``None`` means the
+        linear period 2 pi / sqrt(lambda0), which is the paper's generator's own.
+        """
+        return None
+
     def state_dict(self) -> dict[str, Any]:
         """Everything of the law that evolves during a run (for checkpoints).
 

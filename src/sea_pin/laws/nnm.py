@@ -36,10 +36,9 @@ samples and at the RK4 stage times between them, as the motor filter needs (SPEC
 junctions with the sustain phase all derivatives of x up to the fourth vanish, so the sustain
 motion is the target orbit itself.
 
-The evaluation window is whole periods of the target orbit in the sustain phase. The run's
-energy report (:class:`~sea_pin.dynamics.energy.EnergyReport`) counts cycles of the linear
-period 2 pi / sqrt(lambda0), as for every law; the orbit's own period is in the summary
-(``nnm_period``) to convert them (:func:`sea_pin.studies.reproduce.nnm_study` does).
+The evaluation window is whole periods of the target orbit in the sustain phase, and the run's
+energy report (:class:`~sea_pin.dynamics.energy.EnergyReport`) counts cycles of that period
+(:meth:`NnmLaw.cycle_period`; ``nnm_period`` in the summary).
 """
 
 from __future__ import annotations
@@ -808,6 +807,11 @@ class NnmLaw(FilteredTracking):
                 "nnm_frequency_residual": chart.frequency_residual,
                 "nnm_excite_end": motion.sustain_start, "nnm_sustain_end": motion.stop_start,
                 "nnm_rest_start": motion.rest_start}
+
+    def cycle_period(self, b: int) -> float | None:
+        """The target orbit's period [s]: the energy report counts its cycles."""
+        motion = self.motions[b]
+        return None if motion is None else float(motion.chart.target.period)
 
     def desired_trajectory(self, b: int) -> DesiredTrajectory:
         """System b's desired trajectory over the whole run (runs that keep time series)."""

@@ -363,6 +363,7 @@ class ThresholdLaw(Controller):
         self.t_sustain = np.full(nb, np.nan)
         self.t_stop = np.full(nb, np.nan)
         self.measured_period = np.full(nb, np.nan)
+        self.window_period = np.full(nb, np.nan)  # the measured period the window is made of
         return x0
 
     # ------------------------------------------------------------------ the loop
@@ -461,6 +462,7 @@ class ThresholdLaw(Controller):
         self.phase[b] = 1
         self.t_sustain[b] = t1
         period = float(self.measured_period[b])
+        self.window_period[b] = period
         end = s.t_end if self.sustain_periods is None else t1 + self.sustain_periods * period
         whole = np.floor((min(end, s.t_end) - t1) / period + 1e-9)
         t2 = t1 + whole * period if whole >= 1 else min(end, s.t_end)
@@ -500,6 +502,11 @@ class ThresholdLaw(Controller):
         """System b's turning points so far: (times [s], amplitudes [rad], signs)."""
         rows = np.array(self.turns[b], float).reshape(-1, 3)
         return rows[:, 0], rows[:, 1], rows[:, 2]
+
+    def cycle_period(self, b: int) -> float | None:
+        """The measured period the evaluation window is made of [s] (the energy report's cycle)."""
+        period = float(self.window_period[b])
+        return period if np.isfinite(period) else None
 
     def info(self, b: int) -> dict[str, Any]:
         """The law's settings and what its outer loop measured for system b."""

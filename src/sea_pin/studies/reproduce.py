@@ -564,9 +564,10 @@ def hardware_study(*, echo: Echo | None = None) -> tuple[RunResult, Any, dict[st
 def run_energy(result: RunResult, period: float) -> dict[str, float | None]:
     """Motor energy over a run's evaluation window per cycle of ``period`` [s], elastic and rigid.
 
-    The engine's :class:`~sea_pin.dynamics.energy.EnergyReport` counts cycles of the linear
-    period 2 pi / sqrt(lambda0); the NNM law's sustain motion has the orbit's own period, so its
-    per-cycle numbers are rescaled to that (a factor 1 for the paper's law).
+    The engine's :class:`~sea_pin.dynamics.energy.EnergyReport` counts cycles of the law's own
+    period (:meth:`~sea_pin.laws.base.Controller.cycle_period`: the target orbit's for the NNM
+    law, the linear period 2 pi / sqrt(lambda0) for the paper's); this rescales its per-cycle
+    numbers to cycles of ``period`` (a factor 1 when that is the law's).
 
     Returns:
         Work, copper loss and electrical energy per cycle [J], peak torque [Nm] and power [W]
