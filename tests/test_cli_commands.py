@@ -63,10 +63,10 @@ def readme_commands():
 
 
 def test_the_readme_table_lists_real_commands_and_this_file_runs_each():
-    covered = {"simulate", "modes", "sweep", "reproduce", "view", "design", "init-params", "nnm"}
+    covered = {"simulate", "modes", "sweep", "reproduce", "view", "design", "init-params", "nnm", "compare"}
     assert readme_commands() <= set(COMMANDS)
-    assert readme_commands() | {"nnm"} <= covered
-    assert set(COMMANDS) - {"compare"} <= covered  # compare is tested by its own module
+    assert readme_commands() <= covered
+    assert set(COMMANDS) <= covered
 
 
 def test_modes(tmp_path, home):
@@ -175,6 +175,20 @@ def test_nnm(tmp_path, home):
     assert {p.name for p in (tmp_path / "nnm").iterdir()} == {"backbone.npz", "orbits.npz", "summary.json",
                                                               "backbone.png", "generator.png", "orbits.png",
                                                               "family.html"}
+
+
+def test_compare(tmp_path, home):
+    proc = sea_pin("compare", "--robot", "paper-hw", "--laws", "paper,nnm", "--duration", "3",
+                   "--out", "cmp", cwd=tmp_path, home=home)
+    assert "| paper | ok |" in proc.stdout and "| nnm | ok |" in proc.stdout
+    assert [p.name for p in tmp_path.iterdir()] == ["cmp"]  # no temporary folder left
+    data = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert set(data["laws"]) == {"paper", "nnm"}
+    for name in ("paper", "nnm"):
+        assert abs(data["laws"][name]["nominal"]["amplitude_error"]) < 2e-4
+    sea_pin("compare", "--robot", "paper-hw", "--laws", "paper,bogus", "--out", "cmp2", cwd=tmp_path,
+            home=home, code=2)
+    assert not (tmp_path / "cmp2").exists()
 
 
 def test_init_params_then_modes(tmp_path, home):
