@@ -14,7 +14,7 @@ SPEC §2, :math:`K_\mathrm{eff} v = \lambda M(q^*) v` with
 A nonlinear normal mode (NNM) continues intrinsic mode i to finite energy as a one-parameter
 family of periodic orbits. The system is time-reversible, and the NNMs are *brake orbits*:
 at rest at a turning point :math:`q_0` at t = 0 and again at T/2, and even in time, so
-:math:`q(t) = \sum_k c_k \cos(k\omega t)` (:attr:`NnmOrbit.fourier`).
+:math:`q(t) = \sum_k c_k \cos(k\omega t)` (``NnmOrbit.fourier``).
 
 **Shooting.** Unknowns :math:`z = (q_0 - q^*, T/T_\mathrm{lin})`; n conditions
 :math:`\dot q(T/2) = 0` and one more: the energy :math:`V(q_0) - V(q^*) = E` (a single orbit,
@@ -353,7 +353,7 @@ class NnmSettings:
             the integration on orbits that amplify errors strongly, near a separatrix).
         max_newton: Newton iterations per orbit before the step counts as failed.
         max_newton_step: Largest Newton update of z = (q0 - q* [rad], T / T_lin) accepted.
-        samples: Intervals per period of :attr:`NnmOrbit.t` (even: T/2 is a sample).
+        samples: Intervals per period of ``NnmOrbit.t`` (even: T/2 is a sample).
         fourier_tol: Harmonics of the cosine series are added until the rest are below this,
             relative to the largest coefficient.
         max_steps: Continuation steps (accepted or not) before stopping with "step limit".

@@ -21,7 +21,7 @@ Three answers to "which springs should this robot have?":
 :func:`mode_excitation_schedule` builds the per-mode damping schedule (eq. 12) that excites a
 single intrinsic mode of an n-joint arm while damping the others.
 
-``sea-pin design`` (:mod:`sea_pin.cli.design`) is the command-line front end.
+The ``sea-pin design`` sub-command is ``sea_pin.cli.design``.
 """
 
 from __future__ import annotations
