@@ -300,7 +300,7 @@ def test_wheels_below_a_prefix_are_mapped_from_their_files():
 
 
 @pytest.mark.parametrize(("root", "extras"), [("tests", ("test",)), ("notebooks", ("test",)),
-                                             ("benchmarks", ("bench",))])
+                                             ("notebooks", ("docs",)), ("benchmarks", ("bench",))])
 def test_tests_notebooks_and_benchmarks_declare_what_they_import(root, extras):
     allowed = DECLARED.base.union(*(DECLARED.extras[e] for e in extras))
     local = frozenset({PACKAGE} | {p.stem for p in (ROOT / root).rglob("*.py")})
@@ -358,6 +358,21 @@ def test_the_checker_catches_the_defects_of_issue_10():
     assert any("views/meshcat.py" in p and "'tornado.web' needs ['tornado']" in p for p in problems)
 
 
+#: Library calls that load an optional package, and the extra that provides it.
+OPTIONAL_CALLS = {".to_dataframe(": "pandas", "--scheduler": "dask"}
+
+
+@pytest.mark.parametrize("extra", ["test", "docs"])
+def test_the_extras_that_run_the_notebooks_hold_what_their_calls_load(extra):
+    """The docs build executes every notebook with only the docs extra installed (CI runs it
+    before the test extra): a notebook calling ``to_dataframe()`` needs pandas there (it did not)."""
+    text = "".join(p.read_text() for p in sorted((ROOT / "notebooks").glob("*.ipynb")))
+    needed = {optional for call, optional in OPTIONAL_CALLS.items() if call in text}
+    assert "pandas" in needed  # notebooks 02 and 07 tabulate results
+    for optional in needed:
+        assert DECLARED.extras[optional] <= DECLARED.extras[extra], (extra, optional)
+
+
 def test_self_referencing_extras_are_resolved():
     declared = Declared.from_pyproject(
         {"name": "sea_pin", "dependencies": ["numpy>=2"],
@@ -368,7 +383,10 @@ def test_self_referencing_extras_are_resolved():
 
 
 def test_import_sea_pin_and_the_cli_load_no_optional_package():
-    optional = frozenset().union(*(d for e, d in DECLARED.extras.items() if e != "test")) - DECLARED.base
+    # the library's optional parts; the test and docs extras are tooling (meshcat itself imports
+    # IPython when it is installed, which the docs extra installs for the notebooks)
+    tooling = ("test", "docs")
+    optional = frozenset().union(*(d for e, d in DECLARED.extras.items() if e not in tooling)) - DECLARED.base
     assert {"dask", "pandas"} <= optional
     code = (
         "import sys, importlib, sea_pin, sea_pin.cli\n"
