@@ -97,6 +97,23 @@ def test_a_batch_of_64_and_a_batch_of_one_give_the_same_bits(grid64):
         _same(alone, batch[b])
 
 
+def test_quartic_feedforward_gives_the_same_bits_in_a_batch_alone_and_chunked():
+    base = load_robot("paper-sim")
+    robots = [base.with_stiffness([a, b]) for a in (200.0, 500.0) for b in (300.0, 700.0)]
+    batch = simulate(robots, _law(feedforward="quartic"), 2.5, substeps=6)
+    assert "ok" in {r.status for r in batch}
+    for b in (0, 3):
+        _same(simulate(robots[b], _law(feedforward="quartic"), 2.5, substeps=6, keep=False), batch[b])
+    for chunk in (3, 8):  # the last chunk starts 1 and 4 samples before the run's last (2500)
+        for a, b in zip(simulate(robots, _law(feedforward="quartic"), 2.5, substeps=6, chunk=chunk), batch,
+                        strict=True):
+            _same(a, b)
+    short = [simulate(robots[0], _law(feedforward="quartic"), 0.05, substeps=6, chunk=c) for c in (1, 1000)]
+    _same(*short)  # one sample per chunk: the stencils reach past several chunks at both ends
+    continuous = simulate(robots[0], _law(), 2.5, substeps=6, keep=False)
+    assert not np.array_equal(continuous.final_state, batch[0].final_state)  # the mode is really used
+
+
 def test_chunking_and_a_resumed_run_give_the_same_bits(grid64, tmp_path):
     robots, batch = grid64
     sub = robots[::9]

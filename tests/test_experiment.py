@@ -8,7 +8,7 @@ import pytest
 from sea_pin import DampingSchedule, Experiment, FlexibleJointPlant, RunResult, run_experiment
 from sea_pin.engine.metrics import motion_embodiment, stiffness_embodiment
 from sea_pin.errors import ConfigurationError
-from sea_pin.laws.pd import stage_feedforward
+from sea_pin.laws.pd import lagrange_weights, quartic_feedforward, stage_feedforward, stage_fractions
 from sea_pin.studies.experiment import SUMMARY_KEYS
 
 STEP_HALVING_TOL = 1e-8  # rad: max |q_h(t) - q_{h/2}(t)| over a 10 s run
@@ -176,7 +176,11 @@ def _reference_loop(robot, desired, substeps, feedforward):
     n, T = robot.n, len(desired.t)
     dt = float(desired.t[1] - desired.t[0])
     h = dt / substeps
-    ff = stage_feedforward(p.motor_inertia * desired.ddtheta_d + desired.tau_d, feedforward, substeps)
+    samples = p.motor_inertia * desired.ddtheta_d + desired.tau_d
+    if feedforward == "quartic":
+        ff = quartic_feedforward(samples, 0, 0, T, T - 1, substeps)
+    else:
+        ff = stage_feedforward(samples, feedforward, substeps)
     x = np.concatenate((desired.q_d[0], desired.dq_d[0], desired.theta_d[0], desired.dtheta_d[0]))
     xs, taus = np.empty((T, 4 * n)), np.empty((T, n))
     for k in range(T):
@@ -193,7 +197,7 @@ def _reference_loop(robot, desired, substeps, feedforward):
     return xs, taus
 
 
-@pytest.mark.parametrize("feedforward", ["continuous", "average", "sample"])
+@pytest.mark.parametrize("feedforward", ["continuous", "average", "sample", "quartic"])
 def test_engine_equals_the_plain_reference_loop(feedforward):
     exp = Experiment(robot="paper-hw", duration=2.0, feedforward=feedforward)
     run = run_experiment(exp)
@@ -205,3 +209,41 @@ def test_engine_equals_the_plain_reference_loop(feedforward):
         ref = xs[:, i * n : (i + 1) * n]
         assert np.max(np.abs(getattr(run, key) - ref)) <= SAME_STEPS * np.max(np.abs(ref)), key
     assert np.max(np.abs(run.tau_m - taus)) <= SAME_STEPS * np.max(np.abs(taus))
+
+
+def test_quartic_feedforward_is_exact_for_quartics_everywhere_and_chunks_alike():
+    dt, end, substeps = 1e-3, 20, 3
+    t = np.arange(end + 1) * dt
+
+    def f(t):
+        return 1.0 + 2.0 * t - 3e3 * t**2 + 5e5 * t**3 - 7e7 * t**4
+
+    ff = np.stack([f(t), -2.0 * f(t)], axis=-1)[:, None, :]  # (samples, B = 1, n = 2)
+    out = quartic_feedforward(ff, 0, 0, end + 1, end, substeps)
+    assert out.shape == (end + 1, 2 * substeps + 1, 1, 2)
+    exact = f(t[:, None] + stage_fractions(substeps)[None] * dt)
+    # exact at the stage times of every sample, the run's first two and last two included
+    np.testing.assert_allclose(out[:-1, :, 0, 0], exact[:-1], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(out[:-1, :, 0, 1], -2.0 * exact[:-1], rtol=0, atol=1e-13)
+    assert np.all(out[-1] == ff[-1])  # the run's last sample is held
+    with pytest.raises(ConfigurationError, match="use quartic_feedforward"):
+        stage_feedforward(ff, "quartic", substeps)
+    with pytest.raises(ValueError, match="needs samples 16..20, given 17..20"):
+        quartic_feedforward(ff[17:], 17, 19, 21, end, substeps)
+    # the continuous (quadratic) mode is not exact on a quartic
+    quad = stage_feedforward(ff, "continuous", substeps)
+    assert np.max(np.abs(quad[:-1, :, 0, 0] - exact[:-1])) > 1e-3
+    # chunks that see two samples on each side give the same bits
+    parts = [quartic_feedforward(ff[max(k0 - 4, 0) :], max(k0 - 4, 0), k0, min(k0 + 7, end + 1), end,
+                                 substeps) for k0 in range(0, end + 1, 7)]
+    assert np.array_equal(np.concatenate(parts), out)
+    # a run of three samples falls back to the quadratic through all of them (which "continuous"
+    # uses at its middle sample)
+    short = quartic_feedforward(ff[:3], 0, 0, 3, 2, substeps)
+    np.testing.assert_allclose(short[1], stage_feedforward(ff[:3], "continuous", substeps)[1], atol=1e-12)
+
+
+def test_lagrange_weights_reproduce_the_nodes_and_constants():
+    nodes = np.arange(5.0)
+    np.testing.assert_allclose(lagrange_weights(nodes, nodes), np.eye(5), atol=1e-15)
+    np.testing.assert_allclose(lagrange_weights(nodes, np.linspace(-1, 6, 9)).sum(axis=1), 1.0, rtol=1e-12)

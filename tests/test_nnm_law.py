@@ -266,6 +266,20 @@ def test_on_an_undamped_nnm_the_motors_do_no_net_work_while_a_rigid_robot_would(
     assert res.energy.damping_loss == 0.0
 
 
+def test_the_quartic_feedforward_keeps_the_motors_still_at_the_bundled_rate():
+    """With the O(dt^5) "quartic" feed-forward the net work on the same NNM is below 1e-9 J at
+    1 kHz already (measured 1.2e-10 J; "continuous" 4.9e-8 J), the motors within 1e-8 rad."""
+    robot = load_robot("paper-hw").replace(damping=np.zeros(2))
+    family = family_for(held(robot), energy=HW_ENERGY, nodes=3)
+    res = simulate(robot, NnmLaw(energy=HW_ENERGY, family=family, feedforward="quartic"), 0.9)
+    assert res.status == "ok"
+    e = run_energy(res, res.summary["nnm_period"])
+    assert abs(e["net_work_per_cycle"]) <= 1e-9
+    assert e["rigid_positive_work_per_cycle"] == pytest.approx(0.960, rel=0.01)
+    motor = np.max(np.abs(res.theta[window(res)] - robot.theta_star()))
+    assert motor <= 1e-8  # measured 2.3e-9 rad
+
+
 def test_at_the_argmax_the_feedforward_sampling_sets_how_still_the_motors_stand(argmax):
     """(700, 200) Nm/rad: the NNM carries a 7th harmonic (7 omega ~ omega_2); the O(dt^3) feed-forward
     interpolation between 1 kHz samples leaves the motors 2e-6 rad from theta*, 2 kHz 8x less."""

@@ -633,8 +633,10 @@ class NnmLaw(FilteredTracking):
             computed for the law's model of each system with its stiffness and q*; default:
             computed at start (:func:`family_for`).
         settings: Numerical settings of the families computed here (default :data:`LAW_SETTINGS`).
-        feedforward: "continuous" (default), "average" or "sample"
-            (:func:`~sea_pin.laws.pd.stage_feedforward`).
+        feedforward: "continuous" (default), "average", "sample"
+            (:func:`~sea_pin.laws.pd.stage_feedforward`) or "quartic", whose O(dt^5) error lets
+            the motors stand still on an undamped orbit to ~1e-9 rad at 1 kHz
+            (:func:`~sea_pin.laws.pd.quartic_feedforward`).
 
     Raises:
         ParameterError: Neither or both targets, or non-positive phase lengths or nodes.

@@ -59,8 +59,9 @@ class PaperLaw(FilteredTracking):
     Args:
         schedule: Damping schedule (default: excite to 0.5 rad, sustain 4 periods, stop).
         seed: Initial velocity seed of the generator (SPEC §4).
-        feedforward: "continuous" (default), "average" or "sample" (see
-            :func:`~sea_pin.laws.pd.stage_feedforward`).
+        feedforward: "continuous" (default), "average", "sample" (see
+            :func:`~sea_pin.laws.pd.stage_feedforward`) or "quartic"
+            (:func:`~sea_pin.laws.pd.quartic_feedforward`).
         plain: Integrate the generator step by step even where its sample maps apply (equal to
             rounding; for tests).
     """

@@ -53,8 +53,12 @@ def motor_torque(
     )
 
 
-#: Feed-forward modes of the sampled controller (see :func:`stage_feedforward`).
-FEEDFORWARD_MODES = ("continuous", "average", "sample")
+#: Feed-forward modes of the sampled controller (see :func:`stage_feedforward` and
+#: :func:`quartic_feedforward`).
+FEEDFORWARD_MODES = ("continuous", "average", "sample", "quartic")
+
+#: Degree of the "quartic" feed-forward's interpolating polynomial.
+QUARTIC_DEGREE = 4
 
 
 def stage_fractions(substeps: int) -> FloatArray:
@@ -77,6 +81,8 @@ def stage_feedforward(
     * ``"average"``: held at its trapezoidal mean over [t_k, t_k+1] (a ZOH without the
       half-sample lag; ~1e-4 rad link error on paper-hw).
     * ``"sample"``: held at its value at t_k (a plain ZOH; ~4e-4 rad).
+    * ``"quartic"``: the degree-4 polynomial through k-2 .. k+2, O(dt^5); it needs two samples
+      on each side and is :func:`quartic_feedforward`, not this function.
 
     The run's last sample is held at ff[T-1] in every mode.
 
@@ -94,6 +100,9 @@ def stage_feedforward(
     """
     if feedforward not in FEEDFORWARD_MODES:
         raise ConfigurationError(f"feedforward={feedforward!r}: expected one of {list(FEEDFORWARD_MODES)}")
+    if feedforward == "quartic":
+        raise ConfigurationError(
+            "feedforward='quartic' needs two samples on each side: use quartic_feedforward")
     T = ff.shape[0]
     J = 2 * substeps + 1
     if feedforward == "sample":
@@ -113,3 +122,72 @@ def stage_feedforward(
     if last:
         out[-1] = ff[-1]
     return out[(0 if first else 1) : (T if last else T - 1)]
+
+
+def lagrange_weights(nodes: FloatArray, x: FloatArray) -> FloatArray:
+    """Weights w_j(x) of the Lagrange polynomial through ``nodes`` at points x, shape (len(x), len(nodes))."""
+    nodes, x = np.asarray(nodes, float), np.asarray(x, float)
+    w = np.ones((x.size, nodes.size))
+    for j, xj in enumerate(nodes):
+        for m, xm in enumerate(nodes):
+            if m != j:
+                w[:, j] *= (x - xm) / (xj - xm)
+    return w
+
+
+def quartic_stencils(k0: int, k1: int, end: int) -> tuple[FloatArray, int]:
+    """First node of the stencil of each sample k0 .. k1 - 1 of a run ending at sample ``end``.
+
+    The stencil is the degree + 1 samples centred on k, shifted to stay inside 0 .. end.
+
+    Returns:
+        The first nodes (k1 - k0,) and the degree (4, or ``end`` for a run of fewer than five
+        samples). Samples ``first[0]`` .. ``first[-1] + degree`` are needed.
+    """
+    degree = min(QUARTIC_DEGREE, end)
+    ks = np.arange(k0, k1)
+    return np.clip(ks - degree // 2, 0, max(end - degree, 0)), degree
+
+
+def quartic_feedforward(ff: FloatArray, start: int, k0: int, k1: int, end: int, substeps: int) -> FloatArray:
+    """Feed-forward at the RK4 stage times of samples k0 .. k1 - 1 from a quartic through 5 samples.
+
+    The ``"quartic"`` mode: at t_k + u dt the feed-forward is the degree-4 polynomial through
+    the samples k-2 .. k+2 (shifted to stay inside the run near its ends; a lower degree for a
+    run of fewer than five samples). Its error is O(dt^5) against the O(dt^3) of
+    ``"continuous"``: on an NNM with D = 0 the motors stand still to ~1e-11 rad at 1 kHz. The
+    run's last sample is held at its value, as in every mode.
+
+    Args:
+        ff: Feed-forward at the consecutive samples start, start + 1, ... (rows), covering the
+            stencils of :func:`quartic_stencils` (k0 - 2 .. k1 + 1 away from the run's ends).
+        start: Sample index of row 0.
+        k0: First sample to evaluate.
+        k1: One past the last sample to evaluate.
+        end: The run's last sample index.
+        substeps: Plant RK4 steps per sample.
+
+    Returns:
+        Shape (k1 - k0, 2 substeps + 1, ...).
+    """
+    u = stage_fractions(substeps)
+    ks = np.arange(k0, k1)
+    first, degree = quartic_stencils(k0, k1, end)
+    if ks.size and (first[0] < start or first[-1] + degree >= start + len(ff)):
+        raise ValueError(f"quartic feed-forward of samples {k0}..{k1 - 1} needs samples {first[0]}.."
+                         f"{first[-1] + degree}, given {start}..{start + len(ff) - 1}")
+    out = np.empty((ks.size, u.size) + ff.shape[1:])
+    offsets = np.arange(degree + 1)
+    for d in np.unique(ks - first).tolist():  # the position of the sample in its stencil
+        rows = np.flatnonzero(ks - first == d)
+        w = lagrange_weights(offsets, d + u)  # (2m + 1, degree + 1)
+        nodes = ff[(first[rows] - start)[:, None] + offsets]  # (rows, degree + 1, ...)
+        shape = (1, u.size) + (1,) * (ff.ndim - 1)
+        acc = w[:, 0].reshape(shape) * nodes[:, 0, None]
+        for m in range(1, degree + 1):  # elementwise, in one order: the same bits in any batch
+            acc = acc + w[:, m].reshape(shape) * nodes[:, m, None]
+        out[rows] = acc
+    held = ks >= end
+    if held.any():
+        out[held] = ff[end - start]
+    return out

@@ -21,7 +21,14 @@ from ..errors import ConfigurationError
 from .base import Command, Controller, PlantState, Reference, Systems
 from .generator import LinkChunk
 from .motor_filter import MotorFilter, filter_substeps, torque_rates
-from .pd import FEEDFORWARD_MODES, feedforward, pd_feedback, stage_feedforward
+from .pd import (
+    FEEDFORWARD_MODES,
+    feedforward,
+    pd_feedback,
+    quartic_feedforward,
+    quartic_stencils,
+    stage_feedforward,
+)
 
 #: Desired signals kept per sample (rows (samples, B, n) unless noted).
 SIGNALS = (
@@ -83,7 +90,8 @@ class FilteredTracking(Controller):
 
     Args:
         feedforward: How the feed-forward B ddtheta_d + tau_v is applied within a sample:
-            "continuous" (default), "average" or "sample" (:func:`~sea_pin.laws.pd.stage_feedforward`).
+            "continuous" (default), "average" or "sample" (:func:`~sea_pin.laws.pd.stage_feedforward`),
+            or "quartic" (:func:`~sea_pin.laws.pd.quartic_feedforward`).
     """
 
     name = "tracking"
@@ -203,17 +211,26 @@ class FilteredTracking(Controller):
     def prepare(self, k0: int, k1: int) -> None:
         """Desired signals and the stage feed-forward of samples k0 .. k1 - 1."""
         last = self.systems.steps
-        self._generate(min(k1, last))
-        keep_from = max(k0 - 1, 0)
+        if self.feedforward == "quartic":  # the samples its stencils need
+            first, degree = quartic_stencils(k0, min(k1, last + 1), last)
+            keep_from, upto = int(first[0]), int(first[-1]) + degree
+        else:  # one sample each side
+            keep_from, upto = max(k0 - 1, 0), min(k1, last)
+        self._generate(upto)
         if keep_from > self.buffer_start:
             cut = keep_from - self.buffer_start
             self.buffer = {k: v[cut:] for k, v in self.buffer.items()}
             self.buffer_start = keep_from
-        lo = keep_from - self.buffer_start
-        hi = min(k1, last) - self.buffer_start + 1
-        stages = stage_feedforward(
-            self.buffer["ff"][lo:hi], self.feedforward, self.systems.substeps, first=k0 == 0, last=k1 > last
-        )
+        if self.feedforward == "quartic":
+            stages = quartic_feedforward(self.buffer["ff"], self.buffer_start, k0, min(k1, last + 1), last,
+                                         self.systems.substeps)
+        else:
+            lo = keep_from - self.buffer_start
+            hi = min(k1, last) - self.buffer_start + 1
+            stages = stage_feedforward(
+                self.buffer["ff"][lo:hi], self.feedforward, self.systems.substeps, first=k0 == 0,
+                last=k1 > last
+            )
         self._ff_stages = np.swapaxes(stages, 1, 2)  # (samples, B, 2m + 1, n)
         self._k0 = k0
         self._theta_d = self.buffer["theta_d"]

@@ -148,8 +148,9 @@ class Experiment:
         passive: Shorthand for ``law = "passive"``.
         initial_q: Passive runs: initial link positions (default q*).
         initial_theta: Passive runs: initial motor positions (default 0, or theta* with gravity).
-        feedforward: How the controller applies its feed-forward: "continuous", "average" or
-            "sample" (see :func:`~sea_pin.laws.pd.stage_feedforward`).
+        feedforward: How the controller applies its feed-forward: "continuous", "average",
+            "sample" (see :func:`~sea_pin.laws.pd.stage_feedforward`) or "quartic"
+            (:func:`~sea_pin.laws.pd.quartic_feedforward`).
         plant_error: Relative errors of the plant against the robot the law uses (the file's
             ``[plant_error]`` table, :mod:`sea_pin.studies.plant_error`); ``None`` = none.
     """
