@@ -27,21 +27,33 @@ def floats(name: str) -> Any:
     return parse
 
 
-def add_robot_arguments(
-    p: argparse.ArgumentParser, *, default_robot: str = "the experiment file's robot, else paper-sim"
-) -> None:
-    """The ``--robot`` and ``--stiffness`` options; ``default_robot`` words ``--robot``'s default."""
+def add_robot_argument(p: argparse.ArgumentParser, *, default: str | None = None,
+                       default_robot: str | None = None) -> None:
+    """The ``--robot`` option; ``default_robot`` words its default (default: ``default``)."""
     p.add_argument(
         "--robot",
+        default=default,
         help=f"bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path "
-        f"(default: {default_robot})",
+        f"(default: {default_robot or default})",
     )
+
+
+def add_stiffness_argument(p: argparse.ArgumentParser, *, note: str = "") -> None:
+    """The ``--stiffness`` option; ``note`` is added to its help."""
     p.add_argument(
         "--stiffness",
         type=floats("--stiffness"),
         metavar="K1,K2,...",
-        help="spring stiffness per joint [Nm/rad] (default: the robot's parameter file)",
+        help=f"spring stiffness per joint [Nm/rad]{note} (default: the robot's parameter file)",
     )
+
+
+def add_robot_arguments(
+    p: argparse.ArgumentParser, *, default_robot: str = "the experiment file's robot, else paper-sim"
+) -> None:
+    """The ``--robot`` and ``--stiffness`` options; ``default_robot`` words ``--robot``'s default."""
+    add_robot_argument(p, default_robot=default_robot)
+    add_stiffness_argument(p)
 
 
 @contextlib.contextmanager

@@ -17,13 +17,12 @@ from .._io import atomic_output_dir
 from ..errors import ConfigurationError
 from ..studies.compare import DEFAULT_PERIODS, SUSTAIN_PERIODS, compare_laws
 from ..studies.plant_error import PARAMETERS, PlantError
+from ._common import add_robot_argument
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin compare``."""
-    p.add_argument("--robot", default="paper-hw",
-                   help="bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path "
-                        "(default: paper-hw)")
+    add_robot_argument(p, default="paper-hw")
     p.add_argument("--laws", default="paper,threshold",
                    help="comma-separated laws to compare, e.g. paper,threshold,nnm "
                         "(default: paper,threshold)")

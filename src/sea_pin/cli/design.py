@@ -29,7 +29,7 @@ from ..studies.design import (
     optimise_stiffness,
 )
 from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment
-from ._common import output_folder, progress_bar
+from ._common import add_robot_argument, output_folder, progress_bar
 
 
 # ------------------------------------------------------------------ CLI: sea-pin design
@@ -37,9 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin design [EXPERIMENT.toml] [--robot NAME] [--bounds LO:HI] ...``."""
     parser.add_argument("experiment", nargs="?", default=None,
                         help="experiment file (default: the robot's excite-sustain-stop run)")
-    parser.add_argument("--robot", default=None,
-                        help="robot name or parameter file, overriding the experiment's "
-                             "(default: the experiment's robot, else paper-sim)")
+    add_robot_argument(parser, default_robot="the experiment file's robot, else paper-sim")
     parser.add_argument("--bounds", default=None,
                         help="stiffness bounds LO:HI for every joint, or LO:HI,LO:HI,... per "
                              "joint [Nm/rad] (default: the robot's stiffness_range, else "

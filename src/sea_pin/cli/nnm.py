@@ -16,7 +16,7 @@ import numpy as np
 from ..dynamics.nnm import HeldMotorSystem, NnmSettings, linear_limit_energy, nnm_family
 from ..dynamics.robots import load_robot
 from ..errors import ParameterError
-from ._common import floats, output_folder
+from ._common import add_robot_argument, add_stiffness_argument, output_folder
 
 #: What ``sea-pin nnm`` writes into ``--out``.
 OUTPUTS = ("backbone.npz", "orbits.npz", "summary.json", "*.png", "*.html")
@@ -24,12 +24,8 @@ OUTPUTS = ("backbone.npz", "orbits.npz", "summary.json", "*.png", "*.html")
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin nnm``."""
-    p.add_argument("--robot", default="paper-sim",
-                   help="bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path "
-                        "(default: paper-sim)")
-    p.add_argument("--stiffness", type=floats("--stiffness"), metavar="K1,K2,...",
-                   help="spring stiffness per joint [Nm/rad], 0 for a joint without spring "
-                        "(default: the robot's parameter file)")
+    add_robot_argument(p, default="paper-sim")
+    add_stiffness_argument(p, note=", 0 for a joint without spring")
     p.add_argument("--mode", type=int, default=0,
                    help="intrinsic mode to continue, 0 = the first (default: 0)")
     p.add_argument("--max-energy", type=float, metavar="E",

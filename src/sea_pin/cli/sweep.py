@@ -16,6 +16,7 @@ from ..dynamics.schedule import DampingSchedule
 from ..errors import ParameterError
 from ..studies.experiment import Experiment
 from ..studies.sweep import balanced_batch_size, die_with_parent, parse_grid, run_sweep
+from ._common import add_robot_argument
 
 
 # ------------------------------------------------------------------------ CLI hooks
@@ -23,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``sea-pin sweep``."""
     parser.add_argument("experiment", nargs="?", default=None,
                         help="experiment TOML file (default: the robot's default experiment)")
-    parser.add_argument("--robot", default=None, help="robot name or file (default paper-sim)")
+    add_robot_argument(parser, default_robot="the experiment file's robot, else paper-sim")
     parser.add_argument("--joints", default="0,1",
                         help="the two swept joints, by index or name (default 0,1: the first two); the "
                              "others keep their parameter-file stiffness")

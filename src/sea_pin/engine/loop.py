@@ -493,18 +493,7 @@ class Engine:
         err = law.failures.get(b) or plant_errors.get(b)
         if err is not None:
             status = "diverged" if isinstance(err, DivergenceError) else "failed"
-            return RunResult(
-                status=status,
-                reason=f"{type(err).__name__}: {err}",
-                metrics=None,
-                limits=(),
-                phases=(),
-                max_amplitude=None,
-                sustain_amplitude=None,
-                final_state=np.array([]),
-                error=err,
-                **common,
-            )
+            return RunResult.of_error(status, err, **common)
         window = law.window[b]
         metrics = (
             self.acc.metrics(b, (float(window[0]), float(window[1]))) if np.all(np.isfinite(window)) else None

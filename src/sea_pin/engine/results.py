@@ -299,6 +299,19 @@ class RunResult:
         return out
 
     @classmethod
+    def of_error(cls, status: str, error: SeaPinError, **common: Any) -> RunResult:
+        """The record of a run that an error stopped ("diverged" or "failed"): no metrics.
+
+        Args:
+            status: The status to record.
+            error: What stopped the run (its text becomes the ``reason``).
+            common: ``robot``, ``law``, ``stiffness``, ``lambda0`` and ``motor_loop_margin``.
+        """
+        return cls(status=status, reason=f"{type(error).__name__}: {error}", metrics=None, limits=(),
+                   phases=(), max_amplitude=None, sustain_amplitude=None, final_state=np.array([]),
+                   error=error, **common)
+
+    @classmethod
     def load(cls, out_dir: str | Path) -> RunResult:
         """Read a result folder written by :meth:`save` (the summary's numbers and the time series).
 

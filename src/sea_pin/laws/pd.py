@@ -155,7 +155,7 @@ def quartic_feedforward(ff: FloatArray, start: int, k0: int, k1: int, end: int, 
     The ``"quartic"`` mode: at t_k + u dt the feed-forward is the degree-4 polynomial through
     the samples k-2 .. k+2 (shifted to stay inside the run near its ends; a lower degree for a
     run of fewer than five samples). Its error is O(dt^5) against the O(dt^3) of
-    ``"continuous"``: on an NNM with D = 0 the motors stand still to ~1e-11 rad at 1 kHz. The
+    ``"continuous"``: on an NNM with D = 0 the motors stand still to ~1e-9 rad at 1 kHz. The
     run's last sample is held at its value, as in every mode.
 
     Args:
@@ -178,8 +178,9 @@ def quartic_feedforward(ff: FloatArray, start: int, k0: int, k1: int, end: int, 
                          f"{first[-1] + degree}, given {start}..{start + len(ff) - 1}")
     out = np.empty((ks.size, u.size) + ff.shape[1:])
     offsets = np.arange(degree + 1)
-    for d in np.unique(ks - first).tolist():  # the position of the sample in its stencil
-        rows = np.flatnonzero(ks - first == d)
+    position = ks - first  # of each sample in its stencil
+    for d in np.unique(position).tolist():
+        rows = np.flatnonzero(position == d)
         w = lagrange_weights(offsets, d + u)  # (2m + 1, degree + 1)
         nodes = ff[(first[rows] - start)[:, None] + offsets]  # (rows, degree + 1, ...)
         shape = (1, u.size) + (1,) * (ff.ndim - 1)

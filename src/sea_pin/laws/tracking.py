@@ -211,7 +211,8 @@ class FilteredTracking(Controller):
     def prepare(self, k0: int, k1: int) -> None:
         """Desired signals and the stage feed-forward of samples k0 .. k1 - 1."""
         last = self.systems.steps
-        if self.feedforward == "quartic":  # the samples its stencils need
+        quartic = self.feedforward == "quartic"
+        if quartic:  # the samples its stencils need
             first, degree = quartic_stencils(k0, min(k1, last + 1), last)
             keep_from, upto = int(first[0]), int(first[-1]) + degree
         else:  # one sample each side
@@ -221,7 +222,7 @@ class FilteredTracking(Controller):
             cut = keep_from - self.buffer_start
             self.buffer = {k: v[cut:] for k, v in self.buffer.items()}
             self.buffer_start = keep_from
-        if self.feedforward == "quartic":
+        if quartic:
             stages = quartic_feedforward(self.buffer["ff"], self.buffer_start, k0, min(k1, last + 1), last,
                                          self.systems.substeps)
         else:

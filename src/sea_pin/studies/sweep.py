@@ -291,22 +291,9 @@ def die_with_parent(parent: int, interval: float = 0.2) -> None:
 
 def failed_result(robot: SeaRobot, stiffness: FloatArray, exc: SeaPinError) -> RunResult:
     """The record of a point that could not even be set up."""
-    return RunResult(
-        status="failed",
-        reason=f"{type(exc).__name__}: {exc}",
-        robot=robot.name,
-        law="paper",
-        stiffness=np.asarray(stiffness, float),
-        lambda0=float("nan"),
-        motor_loop_margin=np.array([]),
-        metrics=None,
-        limits=(),
-        phases=(),
-        max_amplitude=None,
-        sustain_amplitude=None,
-        final_state=np.array([]),
-        error=exc,
-    )
+    return RunResult.of_error("failed", exc, robot=robot.name, law="paper",
+                              stiffness=np.asarray(stiffness, float), lambda0=float("nan"),
+                              motor_loop_margin=np.array([]))
 
 
 # ------------------------------------------------------------------------ result
