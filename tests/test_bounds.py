@@ -19,7 +19,15 @@ import pytest
 import sea_pin.laws.tracking as tracking
 from sea_pin import Experiment, load_robot, run_experiment
 from sea_pin.engine.budget import MAX_MEMORY
-from sea_pin.engine.loop import CHUNK_BYTES, STAGE_BYTES, Engine, make_systems, observe_progress
+from sea_pin.engine.loop import (
+    CHUNK_BYTES,
+    STAGE_BYTES,
+    VIEW_BYTES,
+    WORK_BYTES,
+    Engine,
+    make_systems,
+    observe_progress,
+)
 from sea_pin.errors import ConfigurationError
 from sea_pin.laws.paper import PaperLaw
 from sea_pin.studies.design import optimise_stiffness
@@ -46,7 +54,7 @@ CASES = {
     "filter stiffness 1e10": (["simulate", "--stiffness", "1e10,1e10", "--duration", "1"],
                               "motor filter of 1 run(s) x 1001 samples x 6250000 RK4 substeps"),
     "plant memory": (["simulate", "--substeps", "10000000", "--duration", "0.01"],
-                     "one sample of 1 run(s) at 10000000 RK4 substeps (the plant's stage record) would keep"),
+                     "one sample of 1 run(s) at 10000000 RK4 substeps (the plant's work rows) would keep"),
     "design budget": (["design", "--robot", "paper-hw", "--budget", "1000000"],
                       "1000000 design runs of 10001 samples"),
     "reproduce grid": (["reproduce", "--grid", "100000"], "a 100000 x 100000 sweep"),
@@ -94,11 +102,11 @@ def test_a_chunk_of_fine_plant_steps_is_shortened_to_its_memory_bound():
     robot = load_robot("paper-hw")
     systems = make_systems(robot, 2.0, substeps=20_000)
     engine = Engine(systems, PaperLaw())
-    assert engine.chunk == CHUNK_BYTES // (20_000 * 2 * STAGE_BYTES) == 9
+    assert engine.chunk == CHUNK_BYTES // (20_000 * 2 * STAGE_BYTES) == 209
     assert Engine(make_systems(robot, 2.0), PaperLaw()).chunk == 1000  # the default elsewhere
-    assert 2_000_000 * (2 * STAGE_BYTES + 2600) / 1024**2 == pytest.approx(6241, abs=1)
-    assert 6241 * 1024**2 > MAX_MEMORY
-    with pytest.raises(ConfigurationError, match="one sample of 1 run.* would keep 6.24e\\+03 MiB"):
+    assert 2_000_000 * (2 * WORK_BYTES + VIEW_BYTES) / 1024**2 == pytest.approx(6165, abs=1)
+    assert 6165 * 1024**2 > MAX_MEMORY
+    with pytest.raises(ConfigurationError, match="one sample of 1 run.* would keep 6.16e\\+03 MiB"):
         make_systems(robot, 0.001, substeps=2_000_000)
 
 

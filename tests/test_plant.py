@@ -5,7 +5,8 @@ import pytest
 
 from fixtures import passive_run
 from sea_pin import DivergenceError, FlexibleJointPlant, load_robot
-from sea_pin.dynamics.plant import AffineRK4, diverged
+from sea_pin._jit import sparse_apply
+from sea_pin.dynamics.plant import WORK, AffineRK4, diverged
 from sea_pin.engine.backend import Backend
 from sea_pin.engine.loop import auto_substeps
 from sea_pin.studies.experiment import Experiment, run_experiment
@@ -117,3 +118,34 @@ def test_divergence_check_is_exact():
     assert diverged(np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0e6]]))[0]
     assert diverged(np.array([[np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]))[0]
     assert diverged(np.array([[0.0] * 7 + [np.inf], [0.0] * 8])).tolist() == [True, False]
+
+
+def test_sparse_maps_equal_the_dense_maps_for_any_batch():
+    # the compressed maps hold every non-zero entry, and the compiled product equals the dense
+    # one to rounding, with the same bits for a system alone and in batches of 2..9 (the
+    # four-at-a-time loop and its remainder)
+    rng = np.random.default_rng(3)
+    n = 3
+    K, D, B = (rng.uniform(10.0, 900.0, (9, n)) for _ in range(3))
+    step = AffineRK4(K, D, B, 2e-4, None)
+    for i, (values, cols, rows) in enumerate(step.sparse):
+        W = [*step.stages, step.out][i]
+        dense = np.zeros(W.shape)
+        r = np.repeat(np.arange(W.shape[1]), np.diff(rows))
+        dense[:, r, cols] = values
+        np.testing.assert_array_equal(dense, W)
+        assert values.shape[1] < W.shape[1] * W.shape[2] / 2  # a joint's rows see only its own entries
+    src = rng.normal(size=(9, WORK * n))
+    W = step.stages[3]
+    values, cols, rows = step.sparse[3]
+    alone = np.zeros((9, 4 * n))
+    for b in range(9):
+        out = np.zeros((1, 4 * n))
+        sparse_apply(values[b : b + 1], cols, rows, src[b : b + 1], out, 0)
+        alone[b] = out[0]
+    dense = np.einsum("brk,bk->br", W, src[:, : W.shape[2]])
+    np.testing.assert_allclose(alone, dense, rtol=1e-13, atol=1e-12)
+    for size in range(2, 10):
+        out = np.zeros((size, 4 * n))
+        sparse_apply(values[:size], cols, rows, src[:size], out, 0)
+        np.testing.assert_array_equal(out, alone[:size])

@@ -27,9 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from .._jit import jitable
 from .._validation import FloatArray
 
 
+@jitable
 def motor_current(
     tau_m: FloatArray, gear_ratio: FloatArray, torque_constant: FloatArray, efficiency: FloatArray
 ) -> FloatArray:
@@ -37,16 +39,19 @@ def motor_current(
     return tau_m / (gear_ratio * torque_constant * efficiency)
 
 
+@jitable
 def copper_loss(current: FloatArray, resistance: FloatArray) -> FloatArray:
     """Copper loss R i^2 [W] per joint."""
     return resistance * current * current
 
 
+@jitable
 def mechanical_power(tau_m: FloatArray, dtheta: FloatArray) -> FloatArray:
     """Mechanical power tau_m dtheta [W] per joint (link side = motor side)."""
     return tau_m * dtheta
 
 
+@jitable
 def electrical_power(
     tau_m: FloatArray, dtheta: FloatArray, current: FloatArray, resistance: FloatArray, efficiency: FloatArray
 ) -> FloatArray:
@@ -54,6 +59,7 @@ def electrical_power(
     return copper_loss(current, resistance) + mechanical_power(tau_m, dtheta) / efficiency
 
 
+@jitable
 def damping_power(dq: FloatArray, dtheta: FloatArray, damping: FloatArray) -> FloatArray:
     """Power the spring damping dissipates, D (dtheta - dq)^2 [W] per joint."""
     rel = dtheta - dq

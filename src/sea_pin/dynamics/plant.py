@@ -26,6 +26,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from .._jit import sparse_apply
 from .._validation import FloatArray
 from ..errors import DivergenceError
 from .model import SeaRobot
@@ -34,8 +35,13 @@ from .rk4 import rk4_step
 #: A state entry whose magnitude reaches this (rad or rad/s), or a non-finite one, is divergence.
 DIVERGENCE_BOUND = 1e6
 
-#: ABA over a batch: (q, dq, tau), each (B, n) -> ddq (B, n).
-AbaFunction = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
+#: ABA over a batch into a buffer: (q, dq, tau, out), each (B, n) (1-D for a batch of one).
+AbaInto = Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]
+
+#: Entries per joint of a plant step's work row (:class:`AffineRK4`).
+WORK = 27
+#: Which of a step's three motor torques (start, middle, end) each RK4 stage uses.
+U_OF_STAGE = (0, 1, 1, 2)
 
 
 def spring_torque(
@@ -118,6 +124,44 @@ class FlexibleJointPlant:
         return self.robot.total_energy(*split_state(x, self.n))
 
 
+def affine_step_maps(K: FloatArray, D: FloatArray, B: FloatArray, h: float) -> list[FloatArray]:
+    """The affine maps of one RK4 step of the plant per system (see :class:`AffineRK4`).
+
+    Built by :func:`~sea_pin.dynamics.rk4.rk4_step` on coefficient matrices with
+    :func:`spring_torque` and :func:`motor_acceleration`. Returns the four stage maps
+    (systems, 4n, 7n + j n) and the step's map (systems, 4n, 11n), for parameters (systems, n).
+    """
+    nb, n = np.shape(K)
+    size = 11 * n
+    basis = np.eye(size)
+    u_rows = [basis[(4 + i) * n : (5 + i) * n] for i in range(3)]
+    a_rows = [basis[(7 + j) * n : (8 + j) * n] for j in range(4)]
+    Kc, Dc, Bc = (np.asarray(v, float)[:, :, None] for v in (K, D, B))
+    stage_rows: list[FloatArray] = []
+
+    def rate(j: int, Y: FloatArray) -> FloatArray:
+        q, dq, th, dth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n :]
+        tau = spring_torque(q, dq, th, dth, Kc, Dc)
+        stage_rows.append(np.concatenate((q, dq, tau, dth), axis=1)[:, :, : (7 + j) * n])
+        u = u_rows[U_OF_STAGE[j]]
+        return np.concatenate(
+            (dq, np.broadcast_to(a_rows[j], dq.shape), dth, motor_acceleration(u, tau, Bc)), axis=1
+        )
+
+    out = rk4_step(np.broadcast_to(basis[: 4 * n], (nb, 4 * n, size)), h, rate)
+    return [np.ascontiguousarray(W) for W in (*stage_rows, out)]
+
+
+def _compressed(W: FloatArray, pattern: np.ndarray) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """Maps W (systems, R, m) on a sparsity pattern (R, m): (values (systems, nnz), columns, row offsets).
+
+    Entries of W outside the pattern (none, unless a parameter is non-finite) join it.
+    """
+    rows, cols = np.nonzero(pattern | np.any(W != 0, axis=0))
+    offsets = np.searchsorted(rows, np.arange(pattern.shape[0] + 1)).astype(np.int64)
+    return np.ascontiguousarray(W[:, rows, cols]), cols.astype(np.int64), offsets
+
+
 class AffineRK4:
     r"""RK4 steps of fixed length h of a batch of plants, through precomputed affine maps.
 
@@ -131,71 +175,80 @@ class AffineRK4:
     known when it runs. The result equals :meth:`FlexibleJointPlant.rk4_step` (with the
     torque varying over the step) up to rounding.
 
-    Every system gets its own maps (its K, D, B) and they are applied with one stacked
-    matrix product per stage; a batch of one uses the plain 2-D product, which numpy
-    evaluates with the same BLAS kernel, so a system's bits do not depend on its batch.
+    Every system gets its own maps (its K, D, B), stored by their structural sparsity pattern
+    (a joint's rows involve only that joint's entries of s: for two joints a quarter of the
+    dense entries). They are applied by one compiled loop over the systems
+    (``sea_pin._jit.sparse_apply``), the same code for a batch of one and a batch of
+    thousands, so a system's bits do not depend on its batch.
+
+    A step's numbers live in a row of :data:`WORK` entries per system (the stage record:
+    the integrands of the energy accounting are read from it):
+
+    ======================  =============================================
+    columns (times n)       content
+    ======================  =============================================
+    0-4                     x = (q, dq, theta, dtheta) at the step's start
+    4-7                     u_1, u_2, u_3: motor torques (start, middle, end)
+    7-11                    a_1 .. a_4: link accelerations of the stages
+    11 + 4j .. 15 + 4j      (q, dq, tau, dtheta) of stage j = 0..3
+    ======================  =============================================
 
     Args:
         K, D, B: Stiffness [Nm/rad], damping [Nms/rad], motor inertia [kg m^2], (systems, n).
         h: Step [s].
-        aba: The link accelerations of a batch (:data:`AbaFunction`; 1-D arrays for a batch
-            of one).
+        aba: ``aba(q, dq, tau, out)`` writes the link accelerations of the batch into ``out``
+            (arrays (systems, n), rows possibly strided; 1-D (n,) for a batch of one:
+            :meth:`~sea_pin.engine.backend.Backend.plant_aba`).
     """
 
-    def __init__(self, K: FloatArray, D: FloatArray, B: FloatArray, h: float, aba: AbaFunction) -> None:
+    def __init__(self, K: FloatArray, D: FloatArray, B: FloatArray, h: float, aba: AbaInto) -> None:
         nb, n = np.shape(K)
         self.n, self.nb, self.h, self.aba = n, nb, float(h), aba
-        size = 11 * n
-        basis = np.eye(size)
-        u_rows = [basis[(4 + i) * n : (5 + i) * n] for i in range(3)]
-        a_rows = [basis[(7 + j) * n : (8 + j) * n] for j in range(4)]
-        u_of_stage = (0, 1, 1, 2)  # torque at the step's start, middle (twice) and end
-        Kc, Dc, Bc = (np.asarray(v, float)[:, :, None] for v in (K, D, B))
-        stage_rows: list[FloatArray] = []
-
-        def rate(j: int, Y: FloatArray) -> FloatArray:
-            q, dq, th, dth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n :]
-            tau = spring_torque(q, dq, th, dth, Kc, Dc)
-            stage_rows.append(np.concatenate((q, dq, tau, dth), axis=1)[:, :, : (7 + j) * n])
-            u = u_rows[u_of_stage[j]]
-            return np.concatenate(
-                (dq, np.broadcast_to(a_rows[j], dq.shape), dth, motor_acceleration(u, tau, Bc)), axis=1
-            )
-
-        X = np.broadcast_to(basis[: 4 * n], (nb, 4 * n, size))
-        out = rk4_step(X, self.h, rate)
+        maps = affine_step_maps(K, D, B, self.h)
         #: (q, dq, tau, dtheta) of stage j is stages[j] @ s[: 7n + j n]; (systems, 4n, 7n + j n).
-        self.stages = [np.ascontiguousarray(W) for W in stage_rows]
+        self.stages = maps[:4]
         #: The step's result x' = out @ s, (systems, 4n, 11n).
-        self.out = np.ascontiguousarray(out)
-        self.s = np.zeros((nb, size))
-        self._next = np.empty((nb, 4 * n))
-        #: The last :meth:`advance`'s stage record (see there), (steps, 4, systems, 5n).
-        self.record = np.zeros((0, 4, nb, 5 * n))
-        if nb == 1:
-            s1 = self.s[0]
-            self._x1, self._u1 = s1[: 4 * n], s1[4 * n : 7 * n].reshape(3, n)
-            self._W1 = [W[0] for W in self.stages]
-            self._out1 = self.out[0]
-            self._known1 = [s1[: (7 + j) * n] for j in range(4)]
-            self._a1 = [s1[(7 + j) * n : (8 + j) * n] for j in range(4)]
-            self._views: list[list[tuple[FloatArray, ...]]] = []
+        self.out = maps[4]
+        # the structural sparsity pattern: where the maps of generic parameters are non-zero
+        g = np.random.default_rng(0).uniform(1.0, 2.0, (3, 1, n))
+        generic = affine_step_maps(g[0], g[1], g[2], self.h)
+        #: Each map as (values (systems, nnz), columns, row offsets) of that pattern.
+        self.sparse = [_compressed(W, G[0] != 0) for W, G in zip(maps, generic, strict=True)]
+        self._next = np.zeros((nb, 4 * n))
+        self._work = np.zeros((0, nb, WORK * n))
 
-    def _record(self, steps: int) -> None:
-        """Allocate the stage record for ``steps`` steps (and, for one system, its views)."""
-        n = self.n
-        self.record = np.zeros((steps, 4, self.nb, 5 * n))
-        if self.nb == 1:
+    def _own(self, steps: int) -> FloatArray:
+        """The work rows for ``steps`` steps, and views of them for every stage."""
+        if len(self._work) != steps:
+            n, nb = self.n, self.nb
+            self._work = np.zeros((steps, nb, WORK * n))
+            # a batch of one: 1-D views (pin.aba takes vectors), else (systems, n) strided views
+            rows = [w[0] if nb == 1 else w for w in self._work]
             self._views = [
-                [
-                    (W, known, a, z[: 4 * n], z[:n], z[n : 2 * n], z[2 * n : 3 * n])
-                    for W, known, a, z in zip(
-                        self._W1, self._known1, self._a1, self.record[j, :, 0], strict=True
-                    )
-                ]
-                for j in range(steps)
+                (
+                    self._work[j],
+                    r[..., 4 * n : 7 * n].reshape(r.shape[:-1] + (3, n)),
+                    [
+                        (
+                            *self.sparse[i],
+                            (11 + 4 * i) * n,
+                            r[..., (11 + 4 * i) * n : (12 + 4 * i) * n],
+                            r[..., (12 + 4 * i) * n : (13 + 4 * i) * n],
+                            r[..., (13 + 4 * i) * n : (14 + 4 * i) * n],
+                            r[..., (7 + i) * n : (8 + i) * n],
+                        )
+                        for i in range(4)
+                    ],
+                    self._work[j + 1] if j + 1 < steps else self._next,
+                )
+                for j, r in enumerate(rows)
             ]
-            self._acc0 = self.record[0, 0, 0, 4 * n :]
+        return self._work
+
+    @property
+    def work(self) -> FloatArray:
+        """The last :meth:`advance`'s work rows, (steps, systems, WORK n) (see the class docstring)."""
+        return self._work
 
     def __call__(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """States after one step from x (systems, 4n) with motor torques u (systems, 3, n).
@@ -204,51 +257,27 @@ class AffineRK4:
         """
         return self.advance(x, u, 1).copy()
 
-    def advance(self, x: FloatArray, U: FloatArray, steps: int, record: bool = True) -> FloatArray:
-        """States after ``steps`` steps from x (systems, 4n).
-
-        Every stage's (q, dq, tau, dtheta) goes to :attr:`record`, (steps, 4, systems, 5n), and
-        the link acceleration ABA at the start state to the last n entries of the first stage
-        of the first step: the integrands of the energy accounting.
+    def advance(self, x: FloatArray, U: FloatArray, steps: int) -> FloatArray:
+        """States after ``steps`` steps from x (systems, 4n); every step's numbers stay in :attr:`work`.
 
         Args:
             x: Start states.
             U: Motor torques at the 2 steps + 1 stage times, (systems, 2 steps + 1, n); step s
                 uses rows 2s, 2s+1 (twice) and 2s+2.
             steps: Number of steps.
-            record: Fill :attr:`record` (a batch of one always does: it costs nothing there).
 
         Returns:
             The states after the steps, (systems, 4n): a buffer that the next call overwrites.
         """
-        n, s = self.n, self.s
-        if len(self.record) != steps:
-            self._record(steps)
-        if self.nb == 1:
-            x1, u1, nxt, out1 = self._x1, self._u1, self._next[0], self._out1
-            x1[:] = x[0]
-            aba, s0 = self.aba, s[0]
-            for j, views in enumerate(self._views):
-                u1[:] = U[0, 2 * j : 2 * j + 3]
-                for W, known, a, z, zq, zv, zt in views:
-                    np.dot(W, known, out=z)
-                    a[:] = aba(zq, zv, zt)
-                if j == 0:
-                    self._acc0[:] = self._a1[0]
-                np.dot(out1, s0, out=nxt)
-                x1[:] = nxt
-            return self._next
-        rec = self.record
-        s[:, : 4 * n] = x
-        for j in range(steps):
-            s[:, 4 * n : 7 * n] = U[:, 2 * j : 2 * j + 3].reshape(self.nb, 3 * n)
-            for i, W in enumerate(self.stages):
-                z = np.matmul(W, s[:, : (7 + i) * n, None])[:, :, 0]
-                s[:, (7 + i) * n : (8 + i) * n] = self.aba(z[:, :n], z[:, n : 2 * n], z[:, 2 * n : 3 * n])
-                if record:
-                    rec[j, i, :, : 4 * n] = z
-            if j == 0 and record:
-                rec[0, 0, :, 4 * n :] = s[:, 7 * n : 8 * n]
-            np.matmul(self.out, s[:, :, None], out=self._next[:, :, None])
-            s[:, : 4 * n] = self._next
+        aba = self.aba
+        work = self._own(steps)
+        work[0, :, : 4 * self.n] = x
+        Us = U[0] if self.nb == 1 else U
+        out_values, out_cols, out_rows = self.sparse[4]
+        for j, (w, u, stages, dst) in enumerate(self._views):
+            u[...] = Us[..., 2 * j : 2 * j + 3, :]
+            for values, cols, rows, col, zq, zv, zt, a in stages:
+                sparse_apply(values, cols, rows, w, w, col)
+                aba(zq, zv, zt, a)
+            sparse_apply(out_values, out_cols, out_rows, w, dst, 0)
         return self._next

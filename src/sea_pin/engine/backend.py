@@ -103,16 +103,33 @@ class Backend:
         return out
 
     def plant_aba(self) -> Any:
-        """The fastest ABA callable for the plant's stages: 1-D arrays for a batch of one."""
-        if self.nb > 1:
-            return self.aba
+        """The plant stages' ABA into a buffer: ``aba(q, dq, tau, out)``.
+
+        (:data:`~sea_pin.dynamics.plant.AbaInto`.)
+
+        Arrays (B, n) whose rows may be strided (the plant's work rows); 1-D (n,) for a batch
+        of one. A batch that shares one model calls ``abaInParallel`` on the strided views directly.
+        """
         model, data, world = self.model, self._data[0], pin.Convention.WORLD
-        aba = pin.aba
+        if self.nb == 1:
+            aba = pin.aba
 
-        def single(q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-            return aba(model, data, q, dq, tau, world)
+            def single(q: FloatArray, dq: FloatArray, tau: FloatArray, out: FloatArray) -> None:
+                out[:] = aba(model, data, q, dq, tau, world)
 
-        return single
+            return single
+        if self.shared:
+            parallel, threads, pool = pin.abaInParallel, self.threads, self._pools[0]
+
+            def batch(q: FloatArray, dq: FloatArray, tau: FloatArray, out: FloatArray) -> None:
+                parallel(threads, pool, q.T, dq.T, tau.T, out.T)
+
+            return batch
+
+        def grouped(q: FloatArray, dq: FloatArray, tau: FloatArray, out: FloatArray) -> None:
+            out[:] = self.aba(q, dq, tau)
+
+        return grouped
 
     # ------------------------------------------------------------------ chunk-level calls
     def rnea(

@@ -10,8 +10,8 @@ checkpoint may be written and progress is reported. A single run is a batch of o
 
 Every system's numbers are the same bits whatever its batch, the chunking, or whether the run
 was resumed from a checkpoint: batched Pinocchio calls evaluate the same algorithm per
-column, per-system affine maps are applied with the same BLAS kernel, and every sum runs
-sample after sample.
+column, per-system affine maps are applied by one compiled loop (``sea_pin._jit``), and
+every sum runs sample after sample.
 """
 
 from __future__ import annotations
@@ -29,14 +29,15 @@ import numpy as np
 
 from .._io import atomic_write
 from .._validation import FloatArray
+from ..dynamics.energy import stage_weights
 from ..dynamics.model import SeaRobot
-from ..dynamics.plant import AffineRK4, diverged, divergence_error, spring_torque
+from ..dynamics.plant import WORK, AffineRK4, diverged, divergence_error, spring_torque
 from ..dynamics.shaping import motor_loop_margin, two_mass_modes
 from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
 from ..laws.base import Command, Controller, PlantState, Systems
 from .backend import Backend
 from .budget import check_memory, check_work, samples
-from .metrics import Accumulator, EnergyAccumulator
+from .metrics import INTERVAL_FIELDS, Accumulator, EnergyAccumulator
 from .results import RunResult, Trajectory
 
 #: System-samples per time chunk (chunk length = this / batch size, within 8..1000 samples).
@@ -52,11 +53,14 @@ HELD_H_OMEGA = 0.1
 #: arrays of plant, desired and law signals).
 KEPT_BYTES = 30 * 8
 
+#: Bytes per system, plant RK4 substep and joint of the plant's work rows (one sample's
+#: steps: :data:`~sea_pin.dynamics.plant.WORK` numbers per joint).
+WORK_BYTES = WORK * 8
+#: Bytes per plant RK4 substep of the work rows' precomputed stage views (measured: 2.75 kB).
+VIEW_BYTES = 2800
 #: Bytes per system, plant RK4 substep and joint that a chunk holds for every sample: the
-#: stage record (4 stages x 5n, in the plant and in the chunk) and the stage torques (2 per substep).
-STAGE_BYTES = (2 * 4 * 5 + 2) * 8
-#: Bytes per plant RK4 substep of the precomputed stage views of a batch of one (measured).
-VIEW_BYTES = 2600
+#: feed-forward at the stage times (2 per substep).
+STAGE_BYTES = 2 * 8
 #: Largest memory of one chunk's stage arrays [bytes]: the default chunk is shortened to fit.
 CHUNK_BYTES = 128 * 1024**2
 
@@ -195,8 +199,8 @@ def make_systems(
         "shorten the run, coarsen the grid, or lower the stiffness / give fewer --substeps",
     )
     check_memory(
-        f"one sample of {nb} run(s) at {substeps} RK4 substeps (the plant's stage record)",
-        float(substeps) * (nb * n * STAGE_BYTES + (VIEW_BYTES if nb == 1 else 0)),
+        f"one sample of {nb} run(s) at {substeps} RK4 substeps (the plant's work rows)",
+        float(substeps) * (nb * n * WORK_BYTES + VIEW_BYTES),
         "lower the stiffness or give fewer --substeps",
     )
     if keep:
@@ -304,6 +308,8 @@ class Engine:
         if int(chunk) != chunk or chunk < 1:
             raise ParameterError(f"chunk={chunk!r} must be a positive integer")
         self.chunk = int(chunk)
+        self._intervals = np.zeros((0, nb, len(INTERVAL_FIELDS) + n))
+        self._weights = stage_weights(systems.dt / systems.substeps)
         models = [r.model for r in systems.robots]
         self.backend = (
             systems.backend
@@ -423,8 +429,9 @@ class Engine:
         C = k1 - k0
         XS = np.empty((C, self.nb, 4 * n))
         TM = np.empty((C, self.nb, n))
-        UU = np.empty((C, self.nb, 2 * S + 1, n))
-        record = np.zeros((C, S, 4, self.nb, 5 * n) if self.account_energy else (C, 0, 0, 0, 0))
+        if len(self._intervals) < C:  # kept from chunk to chunk
+            self._intervals = np.zeros((C, self.nb, len(INTERVAL_FIELDS) + n))
+        intervals = self._intervals[:C]
         step = self.step
         x = np.array(x)
         state = PlantState(x[:, :n], x[:, n : 2 * n], x[:, 2 * n : 3 * n], x[:, 3 * n :])  # views of x
@@ -442,12 +449,12 @@ class Engine:
             else:
                 U = held[:, None] + stages
                 TM[c] = U[:, 0]
-            UU[c] = U
             if k + 1 >= T or not alive.any():
+                intervals[c] = 0.0
                 continue
-            x[:] = step.advance(x, U, S, self.account_energy)
+            x[:] = step.advance(x, U, S)
             if self.account_energy:
-                record[c] = step.record
+                self.energy.interval(step.work, self._weights, intervals[c])
             bad = diverged(x) & alive
             if bad.any():
                 for b in np.flatnonzero(bad).tolist():
@@ -465,7 +472,7 @@ class Engine:
         if k1 >= T:  # the run's last sample is not stepped over: its link acceleration directly
             tau = spring_torque(q[-1], dq[-1], th[-1], dth[-1], self.K, self.D)
             last = self.backend.aba(np.ascontiguousarray(q[-1]), np.ascontiguousarray(dq[-1]), tau)
-        self.energy.update(t, dt, dt / S, q, dq, record, UU, min(k1, T - 1) - k0, law.window, last)
+        self.energy.update(t, dt, q, dq, intervals, min(k1, T - 1) - k0, law.window, last)
         return x
 
     def _result(

@@ -19,13 +19,15 @@ depend on how it is cut into chunks or on the batch it runs in.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, no_type_check
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._jit import jit
 from .._validation import FloatArray
 from ..dynamics import energy as en
+from ..dynamics.plant import U_OF_STAGE, WORK
 from ..dynamics.shaping import first_eigenvalue_batch
 from ..errors import ConfigurationError
 
@@ -436,6 +438,9 @@ class EnergyAccumulator:
 
     def __init__(self, params: dict[str, FloatArray], period: FloatArray, rnea: Any) -> None:
         self.p = params
+        #: The interval kernel's parameters (5, B, n).
+        keys = ("gear_ratio", "torque_constant", "gearbox_efficiency", "winding_resistance", "damping")
+        self.params = np.ascontiguousarray(np.stack([params[k] for k in keys]), dtype=float)
         nb = len(period)
         self.period, self.rnea = period, rnea
         self.window = {k: np.zeros(nb) for k in ("positive", "net", "copper", "electrical")}
@@ -458,15 +463,17 @@ class EnergyAccumulator:
             ),
         }
 
+    def interval(self, work: FloatArray, w: FloatArray, out: FloatArray) -> None:
+        """The energy numbers of one sample interval from the plant's work rows into out (B, fields + n)."""
+        interval_energy(work, w, self.params, out)
+
     def update(
         self,
         t: FloatArray,
         dt: float,
-        h: float,
         q: FloatArray,
         dq: FloatArray,
-        record: FloatArray,
-        U: FloatArray,
+        intervals: FloatArray,
         stepped: int,
         window: FloatArray,
         last_ddq: FloatArray | None,
@@ -476,49 +483,28 @@ class EnergyAccumulator:
         Args:
             t: Sample times [s], (C,).
             dt: Sample period [s].
-            h: RK4 step [s].
             q: Link positions at the samples [rad], (C, B, n).
             dq: Link velocities at the samples [rad/s], (C, B, n).
-            record: The plant's stage record of each sample's steps, (C, S, 4, B, 5n).
-            U: Stage torques [Nm], (C, B, 2S + 1, n).
+            intervals: :meth:`interval` of each sample's interval, (C, B, fields + n).
             stepped: The first ``stepped`` samples were integrated over.
             window: Evaluation windows (B, 2) [s], NaN while unknown.
             last_ddq: The link acceleration at the run's last sample if this chunk holds it.
         """
-        n = q.shape[-1]
-        S = record.shape[1]
         known = np.isfinite(window[:, 0])
         lo, hi = window[:, 0] - 0.5 * dt, window[:, 1] + 0.5 * dt
         if stepped:
-            # stage values (C, B, S, 4, n): the torque of stage j of step s is U's row 2s + (0, 1, 1, 2)[j]
-            rec = np.moveaxis(record[:stepped], 3, 1)
-            u_idx = (2 * np.arange(S)[:, None] + np.array([0, 1, 1, 2])[None]).ravel()
-            Us = U[:stepped][:, :, u_idx].reshape(stepped, U.shape[1], S, 4, n)
-            sdq, sdth = rec[..., n : 2 * n], rec[..., 3 * n : 4 * n]
-            w = en.stage_weights(h)[:, None]  # (4, 1)
-            power = en.mechanical_power(Us, sdth)
-            # the whole run: net work and damping loss of every interval (the bookkeeping)
-            net = np.sum(w * power, axis=(2, 3)).sum(-1)  # (C, B)
-            damp = np.sum(w * en.damping_power(sdq, sdth, self.p["damping"][:, None, None]), axis=(2, 3)).sum(
-                -1
+            win, peaks = self.window, self.peaks
+            _accumulate(
+                intervals, stepped, np.ascontiguousarray(t, dtype=float), float(dt), lo, hi, known,
+                self.run["net"], self.run["damping"], win["positive"], win["net"], win["copper"],
+                win["electrical"], peaks["power"], peaks["torque"],
             )
-            self.run["net"] = _running_sum(self.run["net"], net)
-            self.run["damping"] = _running_sum(self.run["damping"], damp)
-            # the window: intervals with both ends inside it
-            ts = t[:stepped, None]
-            cs, bs = np.nonzero(known[None] & (ts >= lo[None]) & (ts + dt <= hi[None]))
-            if cs.size:
-                f = self._motor(Us[cs, bs], sdth[cs, bs], bs[:, None, None])
-                for key in self.window:
-                    np.add.at(self.window[key], bs, np.sum(w * f[key], axis=(1, 2)).sum(-1))
-                np.maximum.at(self.peaks["power"], bs, np.max(power[cs, bs].sum(-1), axis=(1, 2)))
-                np.maximum.at(self.peaks["torque"], bs, np.max(np.abs(Us[cs, bs]), axis=(1, 2, 3)))
         # rigid baseline on the samples of the window
         in_w = known[None] & (t[:, None] >= lo[None]) & (t[:, None] <= hi[None])
         values = {key: np.zeros(in_w.shape) for key in self.rigid}
         cs, bs = np.nonzero(in_w)
         if cs.size:
-            ddq = record[cs, 0, 0, bs, 4 * n :]
+            ddq = intervals[cs, bs, len(INTERVAL_FIELDS) :]
             if last_ddq is not None:
                 at_end = cs == len(t) - 1
                 ddq[at_end] = last_ddq[bs[at_end]]
@@ -558,6 +544,83 @@ class EnergyAccumulator:
         vars(self).update(state)
 
 
-def _running_sum(total: FloatArray, rows: FloatArray) -> FloatArray:
-    """Total + rows[0] + rows[1] + ..., added one row after another (chunking-independent)."""
-    return np.cumsum(np.concatenate((total[None], rows)), axis=0)[-1]
+#: Per-interval energy numbers (:func:`interval_energy`), then the link acceleration at its start (n).
+INTERVAL_FIELDS = ("net", "damping", "positive", "copper", "electrical", "peak_power", "peak_torque")
+
+
+@jit
+@no_type_check
+def interval_energy(work, w, params, out):  # pragma: no cover (compiled)
+    """The RK4-stage quadratures of one sample interval, system by system.
+
+    From the plant's work rows (S, B, WORK n) of the interval's steps: the sums over steps and
+    stages (weights w) of the joint sums of the mechanical power, the damping power,
+    max(0, mechanical power) per joint, the copper loss and the electrical power; the largest
+    total mechanical power and |tau_m| at a stage; and the link acceleration at the interval's
+    start. ``params`` (5, B, n): gear ratio, torque constant, gearbox efficiency, winding
+    resistance, spring damping. ``out`` (B, len(INTERVAL_FIELDS) + n).
+    """
+    S, nb, width = work.shape
+    n = width // WORK
+    for b in range(nb):
+        e_net = e_damp = e_pos = e_cu = e_el = 0.0
+        peak_p = -np.inf
+        peak_t = 0.0
+        for j in range(S):
+            for i in range(4):
+                u_col = (4 + U_OF_STAGE[i]) * n
+                z_col = (11 + 4 * i) * n
+                s_net = s_damp = s_pos = s_cu = s_el = 0.0
+                for k in range(n):
+                    tau = work[j, b, u_col + k]
+                    dq = work[j, b, z_col + n + k]
+                    dth = work[j, b, z_col + 3 * n + k]
+                    pm = en.mechanical_power(tau, dth)
+                    cur = en.motor_current(tau, params[0, b, k], params[1, b, k], params[2, b, k])
+                    s_net += pm
+                    s_damp += en.damping_power(dq, dth, params[4, b, k])
+                    s_pos += max(pm, 0.0)
+                    s_cu += en.copper_loss(cur, params[3, b, k])
+                    s_el += en.electrical_power(tau, dth, cur, params[3, b, k], params[2, b, k])
+                    peak_t = max(peak_t, abs(tau))
+                e_net += w[i] * s_net
+                e_damp += w[i] * s_damp
+                e_pos += w[i] * s_pos
+                e_cu += w[i] * s_cu
+                e_el += w[i] * s_el
+                peak_p = max(peak_p, s_net)
+        out[b, 0] = e_net
+        out[b, 1] = e_damp
+        out[b, 2] = e_pos
+        out[b, 3] = e_cu
+        out[b, 4] = e_el
+        out[b, 5] = peak_p
+        out[b, 6] = peak_t
+        for k in range(n):
+            out[b, 7 + k] = work[0, b, 7 * n + k]
+
+
+@jit
+@no_type_check
+def _accumulate(  # pragma: no cover (compiled)
+    intervals, stepped, t, dt, lo, hi, known, run_net, run_damping, positive, net, copper, electrical,
+    peak_power, peak_torque,
+):
+    """Add the intervals of a chunk (C, B, fields) sample after sample.
+
+    The whole run's net work and damping loss, and the window's integrals and peaks for
+    intervals inside [lo, hi]. The bits depend neither on the chunking nor on the batch.
+    """
+    nb = intervals.shape[1]
+    for c in range(stepped):
+        for b in range(nb):
+            v = intervals[c, b]
+            run_net[b] += v[0]
+            run_damping[b] += v[1]
+            if known[b] and t[c] >= lo[b] and t[c] + dt <= hi[b]:
+                positive[b] += v[2]
+                net[b] += v[0]
+                copper[b] += v[3]
+                electrical[b] += v[4]
+                peak_power[b] = max(peak_power[b], v[5])
+                peak_torque[b] = max(peak_torque[b], v[6])

@@ -24,12 +24,13 @@ same :func:`~sea_pin.dynamics.rk4.rk4_step`, and every stage value comes from th
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, no_type_check
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._jit import jit
 from .._validation import FloatArray, as_vector
 from ..dynamics.model import SeaRobot
 from ..dynamics.plant import DIVERGENCE_BOUND
@@ -432,15 +433,16 @@ class LinkGenerator:
         sched = self.sched
         states = np.empty((G, nb, 2, n))
         starts = np.empty((G, nb, 2, n))
-        sq = np.empty((G, m, 4, nb, n))
-        sv = np.empty_like(sq)
-        sa = np.empty_like(sq)
+        if self.general:
+            sq = np.empty((G, m, 4, nb, n))
+            sv = np.empty_like(sq)
+            sa = np.empty_like(sq)
         trig = np.full((G, nb), np.nan)
         phase = np.empty((G, nb), dtype=np.int64)
         XI = np.empty((G, nb, n))
         DXI = np.zeros((G, nb, n))
         DDXI = np.zeros((G, nb, n))
-        maps = []
+        maps = np.empty((G, nb, m, 4, 3, 2)) if not self.general else None
         bound2 = DIVERGENCE_BOUND * DIVERGENCE_BOUND
         for c in range(G):
             t = (k0 + c) * dt
@@ -448,7 +450,7 @@ class LinkGenerator:
             if self.general:
                 sq[c], sv[c], sa[c] = self._step_general(t)
             else:
-                maps.append(self._step_linear(t))
+                maps[c] = self._step_linear(t)  # type: ignore[index]
             t1 = (k0 + c + 1) * dt
             E = self.E
             flat = E.reshape(-1)
@@ -481,32 +483,31 @@ class LinkGenerator:
                 XI[c] = self._target
             else:
                 XI[c], DXI[c], DDXI[c] = sched.xi(t1)
-        if not self.general:
-            Gm = np.stack(maps)  # (G, B, m, 4, 3, 2)
-            S0 = starts[:, :, None, None, None, 0]  # (G, B, 1, 1, 1, n)
-            S1 = starts[:, :, None, None, None, 1]
-            Z = np.moveaxis(Gm[..., 0, None] * S0 + Gm[..., 1, None] * S1, 1, 3)  # (G, m, 4, B, 3, n)
-            sq, sv, sa = Z[..., 0, :], Z[..., 1, :], Z[..., 2, :]
+        qs = self.q_star
+        if maps is not None:  # the stage values through the sample maps, (G, m, 4, B, n) each
+            stage = np.empty((3, G, m, 4, nb, n))
+            _stage_values(maps, starts, qs, stage)
+            sq, sv, sa = stage
+        else:
+            sq = qs + sq
         e, de = states[:, :, 0], states[:, :, 1]
         dde, ddde, dddde = self.derivatives(e, de, XI, DXI, DDXI)
+        amplitude = self.amplitude(e, de, XI)
         rest = np.isnan(trig)
-        if rest.any():
-            xi_env = np.zeros_like(XI[..., 0]) if self.per_mode else XI[..., 0]
-            env = np.max(envelope_amplitude(e, de, 0.0, self.lambda0[:, None], xi_env[..., None]), axis=-1)
-            trig[rest] = env[rest]
-        qs = self.q_star
+        if rest.any():  # the trigger's amplitude where none was compared: the envelope (xi = 0 per mode)
+            trig[rest] = amplitude[rest]
         return LinkChunk(
             q=qs + e,
             dq=de,
             ddq=dde,
             dddq=ddde,
             ddddq=dddde,
-            stage_q=qs + sq,
+            stage_q=sq,
             stage_dq=sv,
             stage_ddq=sa,
             xi=XI,
             dxi=DXI,
-            amplitude=self.amplitude(e, de, XI),
+            amplitude=amplitude,
             trigger=trig,
             phase=phase,
         )
@@ -530,3 +531,26 @@ class LinkGenerator:
         self.E, self.alive = state["E"].copy(), state["alive"].copy()
         self.failures = dict(state["failures"])
         self.sched.load_state_dict(state["sched"])
+
+
+@jit
+@no_type_check
+def _stage_values(maps, starts, q_star, out):  # pragma: no cover (compiled)
+    """(q_d, dq_d, ddq_d) at the RK4 stages of a chunk from the sample maps and the start states.
+
+    out[f, c, s, j, b] = maps[c, b, s, j, f, 0] e_c + maps[c, b, s, j, f, 1] de_c (plus q* for
+    f = 0: positions), with (e_c, de_c) = starts[c, b]; maps (G, B, m, 4, 3, 2), starts
+    (G, B, 2, n), out (3, G, m, 4, B, n).
+    """
+    G, nb, m = maps.shape[0], maps.shape[1], maps.shape[2]
+    n = starts.shape[3]
+    for c in range(G):
+        for b in range(nb):
+            for s in range(m):
+                for j in range(4):
+                    for f in range(3):
+                        g0 = maps[c, b, s, j, f, 0]
+                        g1 = maps[c, b, s, j, f, 1]
+                        for k in range(n):
+                            v = g0 * starts[c, b, 0, k] + g1 * starts[c, b, 1, k]
+                            out[f, c, s, j, b, k] = q_star[b, k] + v if f == 0 else v

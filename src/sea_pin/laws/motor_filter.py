@@ -21,10 +21,11 @@ samples at once, through the engine's Pinocchio backend.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, no_type_check
 
 import numpy as np
 
+from .._jit import jit
 from .._validation import FloatArray
 from ..dynamics.rk4 import rk4_step
 from ..errors import ConfigurationError
@@ -51,6 +52,29 @@ def _central(rnea: Any, s: FloatArray, path: Any) -> FloatArray:
     o = _OFFSETS.reshape((6,) + (1,) * s.ndim) * s
     qs, vs, as_ = path(o)
     return rnea(qs, vs, as_)
+
+
+def _along(x: FloatArray, o: FloatArray, dx: FloatArray) -> FloatArray:
+    """Rows x and x + o dx stacked, (1 + len(o), ..., B, n), for x, dx (..., B, n), o (R, ..., B, 1)."""
+    out = np.empty((1 + len(o),) + x.shape)
+    _along_rows(x.reshape(-1, x.shape[-1]), o.reshape(len(o), -1), dx.reshape(-1, x.shape[-1]),
+                out.reshape(1 + len(o), -1, x.shape[-1]))
+    return out
+
+
+@jit
+@no_type_check
+def _along_rows(x, o, dx, out):  # pragma: no cover (compiled)
+    """out[0] = x, out[1 + r] = x + o[r] dx for rows (N, n) and offsets o (R, N)."""
+    N, n = x.shape
+    for i in range(N):
+        for k in range(n):
+            out[0, i, k] = x[i, k]
+    for r in range(o.shape[0]):
+        for i in range(N):
+            oi = o[r, i]
+            for k in range(n):
+                out[1 + r, i, k] = x[i, k] + oi * dx[i, k]
 
 
 def torque_rates(
@@ -89,11 +113,7 @@ def torque_rates(
     s = (FD_STEP / scale)[..., None]  # (..., B, 1)
 
     def line(o: FloatArray) -> tuple[FloatArray, ...]:
-        return (
-            np.concatenate((q[None], q + o * dq)),
-            np.concatenate((dq[None], dq + o * ddq)),
-            np.concatenate((ddq[None], ddq + o * dddq)),
-        )
+        return _along(q, o, dq), _along(dq, o, ddq), _along(ddq, o, dddq)
 
     tau, m3, m2, m1, p1, p2, p3 = _central(rnea, s, line)
     dtau = ((p3 - m3) - 9.0 * (p2 - m2) + 45.0 * (p1 - m1)) / (60.0 * s)
