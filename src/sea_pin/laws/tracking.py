@@ -147,6 +147,7 @@ class FilteredTracking(Controller):
             systems.backend.rnea, self.omega0, first.q, first.dq, first.ddq, first.dddq, first.ddddq
         )
         self.delta = self.filter.initial_delta(tau[0])
+        self._tau_last = tau[0]  # tau_d at the last sample generated
         self.buffer: dict[str, FloatArray] = {}
         self.buffer_start = 0
         self.generated = 0
@@ -195,13 +196,19 @@ class FilteredTracking(Controller):
         for b, exc in self.motion_failures().items():
             self.failures.setdefault(b, exc)
         h = self.systems.dt / self.m
-        tau_st = self.systems.backend.rnea(chunk.stage_q, chunk.stage_dq, chunk.stage_ddq)  # (G, m, 4, B, n)
-        deltas = self.filter.integrate(self.delta, tau_st.reshape((G * self.m, 4) + tau_st.shape[3:]), h)
+        rnea = self.systems.backend.rnea
+        c = chunk
+        tau, dtau, ddtau = torque_rates(rnea, self.omega0, c.q, c.dq, c.ddq, c.dddq, c.ddddq)
+        # tau_d at every RK4 stage of the filter, (G, 4m, B, n): a step's first stage is the sample it
+        # starts from, whose tau_d is known (the previous one of each sample); the rest in one call
+        shape = (G, 4 * self.m) + chunk.stage_q.shape[3:]
+        q_st, v_st, a_st = (x.reshape(shape)[:, 1:] for x in (chunk.stage_q, chunk.stage_dq, chunk.stage_ddq))
+        tau_st = np.concatenate((np.concatenate((self._tau_last[None], tau[:-1]))[:, None],
+                                 rnea(q_st, v_st, a_st)), axis=1)
+        self._tau_last = tau[-1]
+        deltas = self.filter.integrate(self.delta, tau_st.reshape((G * self.m, 4) + shape[2:]), h)
         delta = deltas[self.m - 1 :: self.m]
         self.delta = deltas[-1]
-        tau, dtau, ddtau = torque_rates(
-            self.systems.backend.rnea, self.omega0, chunk.q, chunk.dq, chunk.ddq, chunk.dddq, chunk.ddddq
-        )
         rows = self._append(chunk, tau, dtau, ddtau, delta)
         if self.record is not None:
             for key, value in rows.items():
@@ -259,6 +266,7 @@ class FilteredTracking(Controller):
         """Filter state, buffers and recorded signals (for checkpoints)."""
         return {
             "delta": self.delta.copy(),
+            "tau_last": self._tau_last.copy(),
             "buffer": dict(self.buffer),
             "buffer_start": self.buffer_start,
             "generated": self.generated,
@@ -270,6 +278,7 @@ class FilteredTracking(Controller):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`."""
         self.delta = state["delta"]
+        self._tau_last = state["tau_last"]
         self.buffer = dict(state["buffer"])
         self.buffer_start = state["buffer_start"]
         self.generated = state["generated"]
