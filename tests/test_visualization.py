@@ -401,7 +401,9 @@ def test_page_reports_the_animation_it_parsed(page, result, tmp_path):
     assert '<input id="sea-pin-time" type="range"' in dom
     readout = re.search(r'<span id="sea-pin-readout">t = ([0-9.]+) s / ([0-9.]+) s</span>', dom)
     assert readout and float(readout.group(2)) == pytest.approx(result.t[-1])
-    assert 0.0 < float(readout.group(1)) <= result.t[-1] and float(info["time"]) == float(readout.group(1))
+    # the readout shows the player's time to the millisecond (toFixed(3)); the page's info holds it whole
+    assert 0.0 < float(readout.group(1)) <= result.t[-1]
+    assert float(readout.group(1)) == pytest.approx(float(info["time"]), abs=5e-4 + 1e-12)
 
 
 @pytest.mark.browser
