@@ -20,9 +20,11 @@ from pathlib import Path
 import psutil
 import pytest
 
-#: 64 points in 4 shards of 16 (two per worker), 10 s runs: ~33 CPU-s, ~20 s on two idle cores.
-#: A shard's chunk (1000 samples) takes ~0.7 s: checkpoints every 0.5 s save after every chunk.
-SWEEP = ["sweep", "--robot", "paper-sim", "--k1", "100:800:8", "--k2", "100:800:8", "--duration", "10",
+#: 64 points in 4 shards of 16 (two per worker), 20 s runs: ~33 CPU-s, ~18 s on two idle cores.
+#: Long enough that the processes' start (imports, ~4 CPU-s for the sweep, its workers and the
+#: manager, paid again on resuming) stays small beside the work. A shard's chunk (1000
+#: samples) takes ~0.5 s: checkpoints every 0.5 s save after about every chunk.
+SWEEP = ["sweep", "--robot", "paper-sim", "--k1", "100:800:8", "--k2", "100:800:8", "--duration", "20",
          "--workers", "2", "--batch-size", "16", "--checkpoint-every", "0.5"]
 #: When the run is killed, as a share of the uninterrupted run's time.
 KILL_AT = 0.7
