@@ -40,6 +40,8 @@ AbaInto = Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]
 
 #: Entries per joint of a plant step's work row (:class:`AffineRK4`).
 WORK = 27
+#: Where a work row's parts start, in entries per joint: motor torques, link accelerations, stages.
+U_AT, A_AT, Z_AT = 4, 7, 11
 #: Which of a step's three motor torques (start, middle, end) each RK4 stage uses.
 U_OF_STAGE = (0, 1, 1, 2)
 
@@ -227,15 +229,15 @@ class AffineRK4:
             self._views = [
                 (
                     self._work[j],
-                    r[..., 4 * n : 7 * n].reshape(r.shape[:-1] + (3, n)),
+                    r[..., U_AT * n : A_AT * n].reshape(r.shape[:-1] + (3, n)),
                     [
                         (
                             *self.sparse[i],
-                            (11 + 4 * i) * n,
-                            r[..., (11 + 4 * i) * n : (12 + 4 * i) * n],
-                            r[..., (12 + 4 * i) * n : (13 + 4 * i) * n],
-                            r[..., (13 + 4 * i) * n : (14 + 4 * i) * n],
-                            r[..., (7 + i) * n : (8 + i) * n],
+                            (Z_AT + 4 * i) * n,
+                            r[..., (Z_AT + 4 * i) * n : (Z_AT + 1 + 4 * i) * n],
+                            r[..., (Z_AT + 1 + 4 * i) * n : (Z_AT + 2 + 4 * i) * n],
+                            r[..., (Z_AT + 2 + 4 * i) * n : (Z_AT + 3 + 4 * i) * n],
+                            r[..., (A_AT + i) * n : (A_AT + 1 + i) * n],
                         )
                         for i in range(4)
                     ],

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 from .._jit import jit
 from .._validation import FloatArray
 from ..dynamics import energy as en
-from ..dynamics.plant import U_OF_STAGE, WORK
+from ..dynamics.plant import A_AT, U_AT, U_OF_STAGE, WORK, Z_AT
 from ..dynamics.shaping import first_eigenvalue_batch
 from ..errors import ConfigurationError
 
@@ -568,8 +568,8 @@ def interval_energy(work, w, params, out):  # pragma: no cover (compiled)
         peak_t = 0.0
         for j in range(S):
             for i in range(4):
-                u_col = (4 + U_OF_STAGE[i]) * n
-                z_col = (11 + 4 * i) * n
+                u_col = (U_AT + U_OF_STAGE[i]) * n
+                z_col = (Z_AT + 4 * i) * n
                 s_net = s_damp = s_pos = s_cu = s_el = 0.0
                 for k in range(n):
                     tau = work[j, b, u_col + k]
@@ -597,7 +597,7 @@ def interval_energy(work, w, params, out):  # pragma: no cover (compiled)
         out[b, 5] = peak_p
         out[b, 6] = peak_t
         for k in range(n):
-            out[b, 7 + k] = work[0, b, 7 * n + k]
+            out[b, len(INTERVAL_FIELDS) + k] = work[0, b, A_AT * n + k]
 
 
 @jit
