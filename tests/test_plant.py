@@ -5,15 +5,12 @@ import pytest
 
 from fixtures import passive_run
 from sea_pin import DivergenceError, FlexibleJointPlant, load_robot
-from sea_pin._jit import sparse_apply
-from sea_pin.dynamics.plant import WORK, AffineRK4, diverged
+from sea_pin.dynamics.plant import PlantRK4, diverged
 from sea_pin.engine.backend import Backend
 from sea_pin.engine.loop import auto_substeps
 from sea_pin.studies.experiment import Experiment, run_experiment
 
 ENERGY_DRIFT = 1e-6  # relative, over 10 s at the default step (1 kHz, auto_substeps)
-#: advance_stages (precomputed affine maps) vs the plain RK4 formulas, relative to the state.
-SAME_STEPS = 1e-12
 
 
 @pytest.mark.parametrize("name", ["paper-sim", "paper-hw"])
@@ -84,31 +81,45 @@ def test_divergence_is_caught_at_its_step(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["paper-sim", "paper-hw", "ur5"])
-def test_affine_maps_take_plain_rk4_steps(name):
+def test_batched_steps_are_the_plain_rk4_steps(name):
+    # the compiled stages take, for every system of a batch, the bits of the RK4 formulas on
+    # its plain state (stage torques rows 2s, 2s+1 (twice), 2s+2), whatever the batch size
     robot = load_robot(name)
-    plant = FlexibleJointPlant(robot)
-    n, substeps, dt = robot.n, 3, 1e-3
+    n, substeps, dt, nb = robot.n, 3, 1e-3, 5
     rng = np.random.default_rng(7)
-    x = np.concatenate((robot.q_star + 0.3 * rng.normal(size=n), rng.normal(size=n),
-                        robot.q_star + 0.3 * rng.normal(size=n), rng.normal(size=n)))
+    scale = rng.uniform(0.5, 2.0, (3, nb, n))
     p = robot.params
+    K, D, B = p.stiffness * scale[0], p.damping * scale[1], p.motor_inertia * scale[2]
+    plants = [FlexibleJointPlant(robot.replace(stiffness=K[b], damping=D[b], motor_inertia=B[b]))
+              for b in range(nb)]
+    x = np.concatenate((robot.q_star + 0.3 * rng.normal(size=(nb, n)), rng.normal(size=(nb, n)),
+                        robot.q_star + 0.3 * rng.normal(size=(nb, n)), rng.normal(size=(nb, n))), axis=1)
     h = dt / substeps
-    step = AffineRK4(p.stiffness[None], p.damping[None], p.motor_inertia[None], h,
-                     Backend([robot.model]).plant_aba())
-    got, plain = x[None], x
+    batch = PlantRK4(K, D, B, h, Backend([robot.model] * nb).plant_aba())
+    alone = [PlantRK4(K[b : b + 1], D[b : b + 1], B[b : b + 1], h, Backend([robot.model]).plant_aba())
+             for b in range(nb)]
+    got, single, plain = x, list(x[:, None]), list(x)
     for _ in range(20):
-        tau = rng.normal(size=(2 * substeps + 1, n))
-        got = step.advance(got, tau[None], substeps)
-        for s in range(substeps):  # the RK4 formulas, stage torques rows 2s, 2s+1 (twice), 2s+2
-            k1 = plant.derivative(plain, tau[2 * s])
-            k2 = plant.derivative(plain + 0.5 * h * k1, tau[2 * s + 1])
-            k3 = plant.derivative(plain + 0.5 * h * k2, tau[2 * s + 1])
-            k4 = plant.derivative(plain + h * k3, tau[2 * s + 2])
-            plain = plain + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    assert np.max(np.abs(got[0] - plain)) <= SAME_STEPS * np.max(np.abs(plain))
+        tau = rng.normal(size=(nb, 2 * substeps + 1, n))
+        got = batch.advance(got, tau, substeps).copy()
+        single = [alone[b].advance(single[b], tau[b : b + 1], substeps).copy() for b in range(nb)]
+        for b, plant in enumerate(plants):
+            y = plain[b]
+            for s in range(substeps):
+                u = tau[b]
+                k1 = plant.derivative(y, u[2 * s])
+                k2 = plant.derivative(y + 0.5 * h * k1, u[2 * s + 1])
+                k3 = plant.derivative(y + 0.5 * h * k2, u[2 * s + 1])
+                k4 = plant.derivative(y + h * k3, u[2 * s + 2])
+                y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            plain[b] = y
+    np.testing.assert_array_equal(got, np.array(plain))
+    np.testing.assert_array_equal(np.concatenate(single), np.array(plain))
+    assert np.ptp(np.array(plain)[:, 0]) > 0.1  # the systems moved apart: different parameters
+    # one step with a held torque is FlexibleJointPlant.rk4_step, also to the bit
     held = rng.normal(size=n)
-    one = step(x[None], np.broadcast_to(held, (1, 3, n)))[0]
-    np.testing.assert_allclose(one, plant.rk4_step(x, held, h), rtol=0, atol=SAME_STEPS * np.abs(x).max())
+    one = batch(x, np.broadcast_to(held, (nb, 3, n)))
+    np.testing.assert_array_equal(one, np.array([plants[b].rk4_step(x[b], held, h) for b in range(nb)]))
 
 
 def test_divergence_check_is_exact():
@@ -118,34 +129,3 @@ def test_divergence_check_is_exact():
     assert diverged(np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0e6]]))[0]
     assert diverged(np.array([[np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]))[0]
     assert diverged(np.array([[0.0] * 7 + [np.inf], [0.0] * 8])).tolist() == [True, False]
-
-
-def test_sparse_maps_equal_the_dense_maps_for_any_batch():
-    # the compressed maps hold every non-zero entry, and the compiled product equals the dense
-    # one to rounding, with the same bits for a system alone and in batches of 2..9 (the
-    # four-at-a-time loop and its remainder)
-    rng = np.random.default_rng(3)
-    n = 3
-    K, D, B = (rng.uniform(10.0, 900.0, (9, n)) for _ in range(3))
-    step = AffineRK4(K, D, B, 2e-4, None)
-    for i, (values, cols, rows) in enumerate(step.sparse):
-        W = [*step.stages, step.out][i]
-        dense = np.zeros(W.shape)
-        r = np.repeat(np.arange(W.shape[1]), np.diff(rows))
-        dense[:, r, cols] = values
-        np.testing.assert_array_equal(dense, W)
-        assert values.shape[1] < W.shape[1] * W.shape[2] / 2  # a joint's rows see only its own entries
-    src = rng.normal(size=(9, WORK * n))
-    W = step.stages[3]
-    values, cols, rows = step.sparse[3]
-    alone = np.zeros((9, 4 * n))
-    for b in range(9):
-        out = np.zeros((1, 4 * n))
-        sparse_apply(values[b : b + 1], cols, rows, src[b : b + 1], out, 0)
-        alone[b] = out[0]
-    dense = np.einsum("brk,bk->br", W, src[:, : W.shape[2]])
-    np.testing.assert_allclose(alone, dense, rtol=1e-13, atol=1e-12)
-    for size in range(2, 10):
-        out = np.zeros((size, 4 * n))
-        sparse_apply(values[:size], cols, rows, src[:size], out, 0)
-        np.testing.assert_array_equal(out, alone[:size])

@@ -9,28 +9,25 @@ axis, joints last). The equations, each written once:
     \ddot q = \mathrm{ABA}(q, \dot q, \tau) = M(q)^{-1}(\tau - c(q,\dot q) - g(q)) \quad (13),
     \qquad \ddot\theta = B^{-1}(\tau_m - \tau) \quad (14).
 
-Only the ABA is nonlinear: with a = ABA(q, dq, tau) the derivative is affine in the state,
-the motor torque and a, so every RK4 stage argument (q, dq, tau) of a step, and the step's
-result, is an affine function of the step's start state, its motor torques and the link
-accelerations of the earlier stages. :class:`AffineRK4` builds these maps by running
-:func:`~sea_pin.dynamics.rk4.rk4_step` on coefficient matrices with the same equation functions
-(:func:`spring_torque`, :func:`motor_acceleration`); a step is then one matrix-vector product
-and one ABA call per stage. :class:`FlexibleJointPlant` evaluates the same equations on
-plain states, for one system.
+:class:`FlexibleJointPlant` evaluates them on plain states, for one system;
+:class:`PlantRK4` takes the same RK4 steps for a whole batch, its stages in compiled loops
+(:func:`spring_torque`, :func:`motor_acceleration` and the RK4 formulas compiled into them)
+around one batched ABA call per stage.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import no_type_check
 
 import numpy as np
 import pinocchio as pin
 
-from .._jit import sparse_apply
+from .._jit import jit, jitable
 from .._validation import FloatArray
 from ..errors import DivergenceError
 from .model import SeaRobot
-from .rk4 import rk4_step
+from .rk4 import rk4_combine, rk4_stage, rk4_step
 
 #: A state entry whose magnitude reaches this (rad or rad/s), or a non-finite one, is divergence.
 DIVERGENCE_BOUND = 1e6
@@ -38,7 +35,7 @@ DIVERGENCE_BOUND = 1e6
 #: ABA over a batch into a buffer: (q, dq, tau, out), each (B, n) (1-D for a batch of one).
 AbaInto = Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]
 
-#: Entries per joint of a plant step's work row (:class:`AffineRK4`).
+#: Entries per joint of a plant step's work row (:class:`PlantRK4`).
 WORK = 27
 #: Where a work row's parts start, in entries per joint: motor torques, link accelerations, stages.
 U_AT, A_AT, Z_AT = 4, 7, 11
@@ -46,6 +43,7 @@ U_AT, A_AT, Z_AT = 4, 7, 11
 U_OF_STAGE = (0, 1, 1, 2)
 
 
+@jitable
 def spring_torque(
     q: FloatArray, dq: FloatArray, theta: FloatArray, dtheta: FloatArray, K: FloatArray, D: FloatArray
 ) -> FloatArray:
@@ -53,6 +51,7 @@ def spring_torque(
     return K * (theta - q) + D * (dtheta - dq)
 
 
+@jitable
 def motor_acceleration(tau_m: FloatArray, tau: FloatArray, B: FloatArray) -> FloatArray:
     """Motor acceleration ddtheta = B^-1 (tau_m - tau) [rad/s^2] (eq. 14)."""
     return (tau_m - tau) / B
@@ -114,11 +113,11 @@ class FlexibleJointPlant:
         """dx/dt for state x (4n,) under motor torque tau_m (n,) (eq. 13-15)."""
         q, dq, th, dth = split_state(x, self.n)
         tau = spring_torque(q, dq, th, dth, self.K, self.D)
-        ddq = pin.aba(self.model, self.data, q, dq, tau)
+        ddq = pin.aba(self.model, self.data, q, dq, tau, pin.Convention.WORLD)  # as the engine's backend
         return np.concatenate((dq, ddq, dth, motor_acceleration(tau_m, tau, self.B)))
 
     def rk4_step(self, x: FloatArray, tau_m: FloatArray, h: float) -> FloatArray:
-        """One RK4 step of length h [s] with tau_m held (the plain form of :class:`AffineRK4`)."""
+        """One RK4 step of length h [s] with tau_m held (the plain form of :class:`PlantRK4`)."""
         return rk4_step(x, h, lambda j, y: self.derivative(y, tau_m))
 
     def energy(self, x: FloatArray) -> float:
@@ -126,61 +125,16 @@ class FlexibleJointPlant:
         return self.robot.total_energy(*split_state(x, self.n))
 
 
-def affine_step_maps(K: FloatArray, D: FloatArray, B: FloatArray, h: float) -> list[FloatArray]:
-    """The affine maps of one RK4 step of the plant per system (see :class:`AffineRK4`).
+class PlantRK4:
+    r"""RK4 steps of fixed length h of a batch of plants (eq. 13-15), between batched ABA calls.
 
-    Built by :func:`~sea_pin.dynamics.rk4.rk4_step` on coefficient matrices with
-    :func:`spring_torque` and :func:`motor_acceleration`. Returns the four stage maps
-    (systems, 4n, 7n + j n) and the step's map (systems, 4n, 11n), for parameters (systems, n).
-    """
-    nb, n = np.shape(K)
-    size = 11 * n
-    basis = np.eye(size)
-    u_rows = [basis[(4 + i) * n : (5 + i) * n] for i in range(3)]
-    a_rows = [basis[(7 + j) * n : (8 + j) * n] for j in range(4)]
-    Kc, Dc, Bc = (np.asarray(v, float)[:, :, None] for v in (K, D, B))
-    stage_rows: list[FloatArray] = []
-
-    def rate(j: int, Y: FloatArray) -> FloatArray:
-        q, dq, th, dth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n :]
-        tau = spring_torque(q, dq, th, dth, Kc, Dc)
-        stage_rows.append(np.concatenate((q, dq, tau, dth), axis=1)[:, :, : (7 + j) * n])
-        u = u_rows[U_OF_STAGE[j]]
-        return np.concatenate(
-            (dq, np.broadcast_to(a_rows[j], dq.shape), dth, motor_acceleration(u, tau, Bc)), axis=1
-        )
-
-    out = rk4_step(np.broadcast_to(basis[: 4 * n], (nb, 4 * n, size)), h, rate)
-    return [np.ascontiguousarray(W) for W in (*stage_rows, out)]
-
-
-def _compressed(W: FloatArray, pattern: np.ndarray) -> tuple[FloatArray, np.ndarray, np.ndarray]:
-    """Maps W (systems, R, m) on a sparsity pattern (R, m): (values (systems, nnz), columns, row offsets).
-
-    Entries of W outside the pattern (none, unless a parameter is non-finite) join it.
-    """
-    rows, cols = np.nonzero(pattern | np.any(W != 0, axis=0))
-    offsets = np.searchsorted(rows, np.arange(pattern.shape[0] + 1)).astype(np.int64)
-    return np.ascontiguousarray(W[:, rows, cols]), cols.astype(np.int64), offsets
-
-
-class AffineRK4:
-    r"""RK4 steps of fixed length h of a batch of plants, through precomputed affine maps.
-
-    A step works, per system, on the vector s = (x, u_1, u_2, u_3, a_1, a_2, a_3, a_4): the
-    start state x (4n), the motor torques at the step's start, middle and end (n each) and
-    the link accelerations a_j = ABA(q_j, dq_j, tau_j) of the four stages (n each). The
-    derivative k = (dq, a, dtheta, B^-1 (u - tau)) is linear in the coefficients of s, so
-    :func:`~sea_pin.dynamics.rk4.rk4_step` applied to the coefficient matrix of x gives the
-    coefficient matrices of the stage states y_j and of the result x'; stage j's ABA
-    arguments (q_j, dq_j, tau_j) then come from the first 7n + j n entries of s, which are
-    known when it runs. The result equals :meth:`FlexibleJointPlant.rk4_step` (with the
-    torque varying over the step) up to rounding.
-
-    Every system gets its own maps (its K, D, B), stored by their structural sparsity pattern
-    (a joint's rows involve only that joint's entries of s: for two joints a quarter of the
-    dense entries). They are applied by one compiled loop over the systems
-    (``sea_pin._jit.sparse_apply``), the same code for a batch of one and a batch of
+    The stages of one step run for every system at once: a compiled loop writes every
+    system's stage arguments (q_j, dq_j, tau_j), one batched ABA gives the link accelerations
+    a_j, and the next loop takes the next stage, until the step's result. The loops evaluate
+    :func:`~sea_pin.dynamics.rk4.rk4_stage`, :func:`~sea_pin.dynamics.rk4.rk4_combine`,
+    :func:`spring_torque` and :func:`motor_acceleration` themselves (compiled into them), in
+    the order that :meth:`FlexibleJointPlant.rk4_step` uses on a plain state: the same RK4 with
+    the torque varying over the step, and the same code for a batch of one and a batch of
     thousands, so a system's bits do not depend on its batch.
 
     A step's numbers live in a row of :data:`WORK` entries per system (the stage record:
@@ -204,23 +158,14 @@ class AffineRK4:
     """
 
     def __init__(self, K: FloatArray, D: FloatArray, B: FloatArray, h: float, aba: AbaInto) -> None:
-        nb, n = np.shape(K)
+        self.K, self.D, self.B = (np.ascontiguousarray(v, dtype=float) for v in (K, D, B))
+        nb, n = self.K.shape
         self.n, self.nb, self.h, self.aba = n, nb, float(h), aba
-        maps = affine_step_maps(K, D, B, self.h)
-        #: (q, dq, tau, dtheta) of stage j is stages[j] @ s[: 7n + j n]; (systems, 4n, 7n + j n).
-        self.stages = maps[:4]
-        #: The step's result x' = out @ s, (systems, 4n, 11n).
-        self.out = maps[4]
-        # the structural sparsity pattern: where the maps of generic parameters are non-zero
-        g = np.random.default_rng(0).uniform(1.0, 2.0, (3, 1, n))
-        generic = affine_step_maps(g[0], g[1], g[2], self.h)
-        #: Each map as (values (systems, nnz), columns, row offsets) of that pattern.
-        self.sparse = [_compressed(W, G[0] != 0) for W, G in zip(maps, generic, strict=True)]
         self._next = np.zeros((nb, 4 * n))
         self._work = np.zeros((0, nb, WORK * n))
 
     def _own(self, steps: int) -> FloatArray:
-        """The work rows for ``steps`` steps, and views of them for every stage."""
+        """The work rows for ``steps`` steps, and views of them for every stage's ABA."""
         if len(self._work) != steps:
             n, nb = self.n, self.nb
             self._work = np.zeros((steps, nb, WORK * n))
@@ -229,16 +174,9 @@ class AffineRK4:
             self._views = [
                 (
                     self._work[j],
-                    r[..., U_AT * n : A_AT * n].reshape(r.shape[:-1] + (3, n)),
                     [
-                        (
-                            *self.sparse[i],
-                            (Z_AT + 4 * i) * n,
-                            r[..., (Z_AT + 4 * i) * n : (Z_AT + 1 + 4 * i) * n],
-                            r[..., (Z_AT + 1 + 4 * i) * n : (Z_AT + 2 + 4 * i) * n],
-                            r[..., (Z_AT + 2 + 4 * i) * n : (Z_AT + 3 + 4 * i) * n],
-                            r[..., (A_AT + i) * n : (A_AT + 1 + i) * n],
-                        )
+                        tuple(r[..., (Z_AT + 4 * i + f) * n : (Z_AT + 4 * i + f + 1) * n] for f in range(3))
+                        + (r[..., (A_AT + i) * n : (A_AT + 1 + i) * n],)
                         for i in range(4)
                     ],
                     self._work[j + 1] if j + 1 < steps else self._next,
@@ -271,15 +209,95 @@ class AffineRK4:
         Returns:
             The states after the steps, (systems, 4n): a buffer that the next call overwrites.
         """
-        aba = self.aba
+        aba, K, D, B, h = self.aba, self.K, self.D, self.B, self.h
         work = self._own(steps)
         work[0, :, : 4 * self.n] = x
-        Us = U[0] if self.nb == 1 else U
-        out_values, out_cols, out_rows = self.sparse[4]
-        for j, (w, u, stages, dst) in enumerate(self._views):
-            u[...] = Us[..., 2 * j : 2 * j + 3, :]
-            for values, cols, rows, col, zq, zv, zt, a in stages:
-                sparse_apply(values, cols, rows, w, w, col)
+        _first_stage(work[0], U, 0, K, D)
+        last = steps - 1
+        for s, (w, stages, dst) in enumerate(self._views):
+            for j, (zq, zv, zt, a) in enumerate(stages):
+                if j:
+                    _next_stage(w, j, K, D, B, h)
                 aba(zq, zv, zt, a)
-            sparse_apply(out_values, out_cols, out_rows, w, dst, 0)
+            _finish(w, dst, U, s, s < last, K, D, B, h)
         return self._next
+
+
+@jitable
+@no_type_check
+def _stage_zero(w, U, s, b, i, n, K, D):  # pragma: no cover (compiled)
+    """Joint i of system b: step s's motor torques (rows 2s..2s+2 of U) and its stage 0 (y_0 = x)."""
+    for r in range(3):
+        w[b, (U_AT + r) * n + i] = U[b, 2 * s + r, i]
+    q, dq, th, dth = w[b, i], w[b, n + i], w[b, 2 * n + i], w[b, 3 * n + i]
+    z = Z_AT * n
+    w[b, z + i] = q
+    w[b, z + n + i] = dq
+    w[b, z + 2 * n + i] = spring_torque(q, dq, th, dth, K, D)
+    w[b, z + 3 * n + i] = dth
+
+
+@jit
+@no_type_check
+def _first_stage(w, U, s, K, D):  # pragma: no cover (compiled)
+    """Stage 0 of step s in work row w (systems, WORK n) for every system."""
+    nb, n = K.shape
+    for b in range(nb):
+        for i in range(n):
+            _stage_zero(w, U, s, b, i, n, K[b, i], D[b, i])
+
+
+@jit
+@no_type_check
+def _next_stage(w, j, K, D, B, h):  # pragma: no cover (compiled)
+    """Stage j = 1..3's (q, dq, tau, dtheta) from stage j - 1 and its link acceleration."""
+    nb, n = K.shape
+    p = (Z_AT + 4 * (j - 1)) * n
+    z = (Z_AT + 4 * j) * n
+    u = (U_AT + U_OF_STAGE[j - 1]) * n
+    a = (A_AT + j - 1) * n
+    for b in range(nb):
+        for i in range(n):
+            ddth = motor_acceleration(w[b, u + i], w[b, p + 2 * n + i], B[b, i])
+            q = rk4_stage(w[b, i], h, j, w[b, p + n + i])
+            dq = rk4_stage(w[b, n + i], h, j, w[b, a + i])
+            th = rk4_stage(w[b, 2 * n + i], h, j, w[b, p + 3 * n + i])
+            dth = rk4_stage(w[b, 3 * n + i], h, j, ddth)
+            w[b, z + i] = q
+            w[b, z + n + i] = dq
+            w[b, z + 2 * n + i] = spring_torque(q, dq, th, dth, K[b, i], D[b, i])
+            w[b, z + 3 * n + i] = dth
+
+
+@jit
+@no_type_check
+def _finish(w, dst, U, s, more, K, D, B, h):  # pragma: no cover (compiled)
+    """The step's result into dst[:, :4n]; with ``more``, dst is the next step's row: its stage 0 too.
+
+    k_j = (dq_j, a_j, dtheta_j, B^-1 (u_j - tau_j)) of the four stages, combined per entry.
+    """
+    nb, n = K.shape
+    z0, z1, z2, z3 = Z_AT * n, (Z_AT + 4) * n, (Z_AT + 8) * n, (Z_AT + 12) * n
+    u0, u1, u2, u3 = ((U_AT + U_OF_STAGE[0]) * n, (U_AT + U_OF_STAGE[1]) * n,
+                      (U_AT + U_OF_STAGE[2]) * n, (U_AT + U_OF_STAGE[3]) * n)
+    a = A_AT * n
+    for b in range(nb):
+        for i in range(n):
+            Bi = B[b, i]
+            dst[b, i] = rk4_combine(w[b, i], h, w[b, z0 + n + i], w[b, z1 + n + i],
+                                    w[b, z2 + n + i], w[b, z3 + n + i])
+            dst[b, n + i] = rk4_combine(w[b, n + i], h, w[b, a + i], w[b, a + n + i],
+                                        w[b, a + 2 * n + i], w[b, a + 3 * n + i])
+            dst[b, 2 * n + i] = rk4_combine(w[b, 2 * n + i], h, w[b, z0 + 3 * n + i], w[b, z1 + 3 * n + i],
+                                            w[b, z2 + 3 * n + i], w[b, z3 + 3 * n + i])
+            dst[b, 3 * n + i] = rk4_combine(
+                w[b, 3 * n + i],
+                h,
+                motor_acceleration(w[b, u0 + i], w[b, z0 + 2 * n + i], Bi),
+                motor_acceleration(w[b, u1 + i], w[b, z1 + 2 * n + i], Bi),
+                motor_acceleration(w[b, u2 + i], w[b, z2 + 2 * n + i], Bi),
+                motor_acceleration(w[b, u3 + i], w[b, z3 + 2 * n + i], Bi),
+            )
+        if more:
+            for i in range(n):
+                _stage_zero(dst, U, s + 1, b, i, n, K[b, i], D[b, i])

@@ -3,7 +3,7 @@ r"""The one closed loop: a batch of plants (eq. 13-15) under any :class:`~sea_pi
 At every controller sample t_k = k dt the law gets the sampled plant state and returns the
 torque to hold (plus, optionally, a feed-forward at the RK4 stage times); the plant is then
 integrated over the sample period by ``substeps`` fixed RK4 steps
-(:class:`~sea_pin.dynamics.plant.AffineRK4`). Work is organised in time chunks: before a
+(:class:`~sea_pin.dynamics.plant.PlantRK4`). Work is organised in time chunks: before a
 chunk the law prepares it (a generator runs ahead, one batched RNEA call serves the whole
 chunk), after it the metrics accumulate (:class:`~sea_pin.engine.metrics.Accumulator`), a
 checkpoint may be written and progress is reported. A single run is a batch of one.
@@ -31,7 +31,7 @@ from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.energy import stage_weights
 from ..dynamics.model import SeaRobot
-from ..dynamics.plant import WORK, AffineRK4, diverged, divergence_error, spring_torque
+from ..dynamics.plant import WORK, PlantRK4, diverged, divergence_error, spring_torque
 from ..dynamics.shaping import motor_loop_margin, two_mass_modes
 from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
 from ..laws.base import Command, Controller, PlantState, Systems
@@ -56,8 +56,8 @@ KEPT_BYTES = 30 * 8
 #: Bytes per system, plant RK4 substep and joint of the plant's work rows (one sample's
 #: steps: :data:`~sea_pin.dynamics.plant.WORK` numbers per joint).
 WORK_BYTES = WORK * 8
-#: Bytes per plant RK4 substep of the work rows' precomputed stage views (measured: 2.75 kB).
-VIEW_BYTES = 2800
+#: Bytes per plant RK4 substep of the work rows' precomputed stage views (measured: 1.5 kB).
+VIEW_BYTES = 1600
 #: Bytes per system, plant RK4 substep and joint that a chunk holds for every sample: the
 #: feed-forward at the stage times (2 per substep).
 STAGE_BYTES = 2 * 8
@@ -321,7 +321,7 @@ class Engine:
         def stack(name: str) -> FloatArray:
             return np.stack([np.asarray(getattr(r.params, name), float) for r in plant])
 
-        self.step = AffineRK4(
+        self.step = PlantRK4(
             stack("stiffness"),
             stack("damping"),
             stack("motor_inertia"),
