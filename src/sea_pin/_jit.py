@@ -3,9 +3,10 @@
 The kernels (in the modules they serve, compiled by :func:`jit`) are plain loops over
 systems written once and used for a batch of one and for a batch of thousands alike, so that
 a system's bits never depend on its batch: they run in a fixed order, without ``fastmath``
-(no reassociation, no contraction into fused multiply-adds), and numba compiles the same code
-whatever the batch size. A kernel writes no physics of its own: it calls the one function of an equation marked :func:`jitable` (e.g. the
-plant's :func:`~sea_pin.dynamics.plant.spring_torque`, the RK4 formulas of
+(no reassociation, no contraction into fused multiply-adds), and numba compiles the same
+code whatever the batch size. A kernel writes no physics of its own: it calls the one
+function of an equation marked :func:`jitable` (e.g. the plant's
+:func:`~sea_pin.dynamics.plant.spring_torque`, the RK4 formulas of
 :mod:`sea_pin.dynamics.rk4`, :mod:`sea_pin.dynamics.energy`'s power formulas: plain
 arithmetic, run by Python on numpy arrays and compiled into the kernels that call them).
 
