@@ -56,8 +56,8 @@ KEPT_BYTES = 30 * 8
 #: Bytes per system, plant RK4 substep and joint of the plant's work rows (one sample's
 #: steps: :data:`~sea_pin.dynamics.plant.WORK` numbers per joint).
 WORK_BYTES = WORK * 8
-#: Bytes per plant RK4 substep of the work rows' precomputed stage views (measured: 1.5 kB).
-VIEW_BYTES = 1600
+#: Bytes per plant RK4 substep of the work rows' precomputed stage views (measured: 2.7 kB).
+VIEW_BYTES = 2800
 #: Bytes per system, plant RK4 substep and joint that a chunk holds for every sample: the
 #: feed-forward at the stage times (2 per substep).
 STAGE_BYTES = 2 * 8
