@@ -63,21 +63,23 @@ def split_state(x: FloatArray, n: int) -> tuple[FloatArray, FloatArray, FloatArr
 
 
 def diverged(x: FloatArray) -> np.ndarray:
-    """Per system of x (B, 4n): whether some |entry| >= DIVERGENCE_BOUND or is non-finite.
+    """Per system of x (B, 4n): whether some |entry| >= DIVERGENCE_BOUND or is non-finite."""
+    out = np.empty(len(x), dtype=np.bool_)
+    _diverged(np.ascontiguousarray(x, dtype=float), DIVERGENCE_BOUND, out)
+    return out
 
-    One dot product per system screens for all three at once (NaN fails the comparison);
-    the exact rule is applied only to the flagged systems, so the answer is exactly "some
-    entry at or beyond the bound, or non-finite", whatever the batch.
-    """
-    if len(x) == 1:  # one system: a plain dot product screens it
-        flat = x[0]
-        if flat.dot(flat) < DIVERGENCE_BOUND * DIVERGENCE_BOUND:
-            return np.zeros(1, dtype=bool)
-    flagged = ~(np.einsum("bi,bi->b", x, x) < DIVERGENCE_BOUND * DIVERGENCE_BOUND)
-    if flagged.any():
-        rows = x[flagged]
-        flagged[flagged] = ~np.all(np.abs(rows) < DIVERGENCE_BOUND, axis=1)
-    return flagged
+
+@jit
+@no_type_check
+def _diverged(x, bound, out):  # pragma: no cover (compiled)
+    """out[b] = some entry of x[b] is not below the bound in magnitude (NaN is not)."""
+    for b in range(x.shape[0]):
+        bad = False
+        for k in range(x.shape[1]):
+            if not abs(x[b, k]) < bound:
+                bad = True
+                break
+        out[b] = bad
 
 
 def divergence_error(x: FloatArray, t: float, n: int) -> DivergenceError:

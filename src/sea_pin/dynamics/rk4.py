@@ -28,7 +28,7 @@ STAGE_TIMES = (0.0, 0.5, 0.5, 1.0)
 
 @jitable
 def rk4_stage(x: Any, h: Any, j: int, k: Any) -> Any:
-    """Stage j = 1..3's argument y_j = x + c_j h k_{j-1} (c_j = :data:`STAGE_TIMES`[j])."""
+    """Stage j = 1..3's argument y_j = x + c_j h k_{j-1}, with c_j the j-th of :data:`STAGE_TIMES`."""
     return x + STAGE_TIMES[j] * h * k
 
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, no_type_check
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._jit import jit, jitable
 from .._validation import FloatArray, as_scalar
 from ..errors import ConfigurationError
 from .rk4 import STAGE_TIMES, rk4_step
@@ -24,15 +25,53 @@ from .rk4 import STAGE_TIMES, rk4_step
 def smoothstep5(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Quintic ramp 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives (elementwise).
 
-    Value, slope and curvature are continuous at both ends (C^2); s is clipped to [0, 1].
+    Value, slope and curvature are continuous at both ends (C^2); s is clipped to [0, 1]
+    (:func:`quintic`).
     """
-    u: FloatArray = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    return quintic(np.clip(np.asarray(s, dtype=float), 0.0, 1.0))  # type: ignore[no-any-return]
+
+
+@jitable
+def quintic(u: Any) -> Any:
+    """10u^3 - 15u^4 + 6u^5 and its first two derivatives at u in [0, 1] (arrays or numbers)."""
     u2 = u * u
     return (
         u2 * u * (10.0 - 15.0 * u + 6.0 * u2),
         30.0 * u2 * (1.0 - u) * (1.0 - u),
         60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
     )
+
+
+@jitable
+def ramped_xi(t: float, switch: float, ramp: float, xi_from: float, target: float) -> tuple[float, float, float]:
+    """xi, its rate and curvature at time t [s] on a ramp from ``xi_from`` (at ``switch``) to ``target``.
+
+    The quintic (:func:`quintic`) over ``ramp`` > 0 seconds; the target after it.
+    """
+    s, ds, dds = quintic(min(max((t - switch) / ramp, 0.0), 1.0))
+    diff = target - xi_from
+    return xi_from + s * diff, (ds / ramp) * diff, (dds / (ramp * ramp)) * diff
+
+
+@jit
+@no_type_check
+def _ramps(tt, switch, ramp, has_from, xi_from, target, out):  # pragma: no cover (compiled)
+    """xi, rate, curvature (3, T, B, n) at times tt (T,): on a ramp where one is in progress, else the target."""
+    nb, n = target.shape
+    for a in range(tt.shape[0]):
+        t = tt[a]
+        for b in range(nb):
+            r = ramp[b]
+            on = has_from[b] and r > 0.0 and t < switch[b] + r
+            for i in range(n):
+                if on:
+                    out[0, a, b, i], out[1, a, b, i], out[2, a, b, i] = ramped_xi(
+                        t, switch[b], r, xi_from[b, i], target[b, i]
+                    )
+                else:
+                    out[0, a, b, i] = target[b, i]
+                    out[1, a, b, i] = 0.0
+                    out[2, a, b, i] = 0.0
 
 
 @dataclass(frozen=True)
@@ -348,16 +387,10 @@ class ScheduleState:
         if not self.has_from.any() or float(np.min(tt)) >= self._ramp_end:
             zero = np.zeros(shape)
             return np.broadcast_to(target, shape), zero, zero
-        ramp = np.where(self.ramp > 0.0, self.ramp, 1.0)
-        ramped = self.has_from & (self.ramp > 0.0) & (tt < self.switch + self.ramp)  # (*S, B)
-        s, ds, dds = smoothstep5((tt - self.switch) / ramp)
-        diff = target - self.xi_from
-        r = ramped[..., None]
-        return (
-            np.where(r, self.xi_from + s[..., None] * diff, target),
-            np.where(r, (ds / ramp)[..., None] * diff, 0.0),
-            np.where(r, (dds / (ramp * ramp))[..., None] * diff, 0.0),
-        )
+        out = np.empty((3,) + shape)
+        _ramps(tt.reshape(-1), self.switch, self.ramp, self.has_from, self.xi_from, target,
+               out.reshape((3, -1) + target.shape))
+        return out[0], out[1], out[2]
 
     def _ramp_transition(self, p: int) -> FloatArray:
         """Phi (B, 2, 2) of one joint's desired motion over the ramp from phase p into p + 1.

@@ -385,7 +385,7 @@ class LinkGenerator:
             if changed.size:
                 self._maps(changed, key[changed])
             self._steady_switches = sched.switches if t >= sched.steady_after else -1
-        self.E = np.matmul(self._P, self.E)
+        self.E = _apply_maps(self._P, self.E)
         return self._G
 
     def _step_general(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -554,3 +554,17 @@ def _stage_values(maps, starts, q_star, out):  # pragma: no cover (compiled)
                         for k in range(n):
                             v = g0 * starts[c, b, 0, k] + g1 * starts[c, b, 1, k]
                             out[f, c, s, j, b, k] = q_star[b, k] + v if f == 0 else v
+
+
+@jit
+@no_type_check
+def _apply_maps(P, E):  # pragma: no cover (compiled)
+    """(e, de) after one sample, P[b] @ E[b] per system: P (B, 2, 2), E (B, 2, n); a new array."""
+    nb, _, n = E.shape
+    out = np.empty((nb, 2, n))
+    for b in range(nb):
+        for k in range(n):
+            e, de = E[b, 0, k], E[b, 1, k]
+            out[b, 0, k] = P[b, 0, 0] * e + P[b, 0, 1] * de
+            out[b, 1, k] = P[b, 1, 0] * e + P[b, 1, 1] * de
+    return out
