@@ -28,7 +28,7 @@ def smoothstep5(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     Value, slope and curvature are continuous at both ends (C^2); s is clipped to [0, 1]
     (:func:`quintic`).
     """
-    return quintic(np.clip(np.asarray(s, dtype=float), 0.0, 1.0))  # type: ignore[no-any-return]
+    return quintic(np.clip(np.asarray(s, dtype=float), 0.0, 1.0))
 
 
 @jitable
@@ -43,7 +43,9 @@ def quintic(u: Any) -> Any:
 
 
 @jitable
-def ramped_xi(t: float, switch: float, ramp: float, xi_from: float, target: float) -> tuple[float, float, float]:
+def ramped_xi(
+    t: float, switch: float, ramp: float, xi_from: float, target: float
+) -> tuple[float, float, float]:
     """xi, its rate and curvature at time t [s] on a ramp from ``xi_from`` (at ``switch``) to ``target``.
 
     The quintic (:func:`quintic`) over ``ramp`` > 0 seconds; the target after it.
@@ -56,7 +58,7 @@ def ramped_xi(t: float, switch: float, ramp: float, xi_from: float, target: floa
 @jit
 @no_type_check
 def _ramps(tt, switch, ramp, has_from, xi_from, target, out):  # pragma: no cover (compiled)
-    """xi, rate, curvature (3, T, B, n) at times tt (T,): on a ramp where one is in progress, else the target."""
+    """xi, rate, curvature (3, T, B, n) at times tt (T,): on a ramp while one lasts, else the target."""
     nb, n = target.shape
     for a in range(tt.shape[0]):
         t = tt[a]
