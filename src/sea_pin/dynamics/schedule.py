@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, no_type_check
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -338,6 +339,9 @@ class ScheduleState:
         #: Whether each phase ends on an amplitude trigger, (phases,).
         self.waits = np.array([p.until_amplitude is not None for p in schedule.phases])
         self._update_checks(np.arange(nb))
+        w0 = 2.0 * np.pi / self.period
+        #: lambda0 of the envelope the amplitude trigger computes, (B,).
+        self._lambda_envelope = w0 * w0
 
     def _update_checks(self, systems: np.ndarray) -> None:
         """Earliest time each system's phase may end (inf: never), for :meth:`pending`."""
@@ -423,23 +427,35 @@ class ScheduleState:
             systems: Indices of the selected systems, (S,).
             per_mode: Whether the schedule gives different xi to different modes.
         """
-        w0 = 2.0 * np.pi / self.period[systems]
-        lam0 = (w0 * w0)[:, None]
-        out = np.empty(len(systems))
+        use, xi_next, phi = self._trigger_phases(per_mode)
         index = self.index[systems]
-        for p in np.unique(index).tolist():
-            sel = index == p
-            ee, dd = e[sel], de[sel]
-            ph = self.schedule.phases[p]
-            if per_mode or ph.until_amplitude is None or p >= self.last or self.schedule.transition == 0.0:
-                xi = 0.0 if per_mode else self.xi(t)[0][systems[sel], :1]
-            else:
-                Phi = self._ramp_transition(p)[systems[sel]][:, None]  # (s, 1, 2, 2)
-                ee, dd = (Phi[..., 0, 0] * ee + Phi[..., 0, 1] * dd,
-                          Phi[..., 1, 0] * ee + Phi[..., 1, 1] * dd)
-                xi = float(self.xis[p + 1][0])
-            out[sel] = np.max(envelope_amplitude(ee, dd, 0.0, lam0[sel], xi), axis=1)
+        if per_mode or use[index].all():
+            xi_now = np.zeros(self.nb)
+        else:  # the envelope at the current xi (of the first mode)
+            xi_now = np.ascontiguousarray(self.xi(t)[0][:, 0])
+        out = np.empty(len(systems))
+        _trigger_amplitudes(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(de, dtype=float),
+                            np.asarray(systems, dtype=np.int64), self.index, use, xi_next, phi, xi_now,
+                            self._lambda_envelope, out)
         return out
+
+    def _trigger_phases(self, per_mode: bool) -> tuple[np.ndarray, FloatArray, FloatArray]:
+        """What the amplitude trigger needs per phase (cached).
+
+        Whether it looks past the ramp into the next phase, that phase's xi, and the ramp's
+        transition (phases, B, 2, 2) (zero where unused).
+        """
+        cache: dict[bool, Any] = self.__dict__.setdefault("_triggers", {})
+        if per_mode not in cache:
+            phases = self.schedule.phases
+            use = np.array([not per_mode and ph.until_amplitude is not None and p < self.last
+                            and self.schedule.transition != 0.0 for p, ph in enumerate(phases)])
+            xi_next = np.array([float(self.xis[p + 1][0]) if u else 0.0 for p, u in enumerate(use)])
+            phi = np.zeros((len(phases), self.nb, 2, 2))
+            for p in np.flatnonzero(use).tolist():
+                phi[p] = self._ramp_transition(p)
+            cache[per_mode] = (use, xi_next, phi)
+        return cache[per_mode]
 
     def pending(self, t: float) -> np.ndarray:
         """Systems whose phase may end at step boundary t (not in the last phase, and armed).
@@ -599,17 +615,45 @@ def envelope_amplitude(
     or per system); every element gets the scalar formula's value.
     """
     e = np.asarray(q_d, float) - np.asarray(q_star, float)
-    dq = np.asarray(dq_d, float)
-    lam = np.asarray(lambda0, float)
-    xi = np.asarray(xi, float)
-    plain = np.sqrt(e * e + dq * dq / lam)
-    damped = (xi != 0.0) & (np.abs(xi) < 1.0)
-    if not np.any(damped):
-        return plain
-    x = np.where(damped, xi, 0.0)
-    w0 = np.sqrt(lam)
-    z = (dq + x * w0 * e) / (w0 * np.sqrt(1.0 - x * x))
-    return np.where(damped, np.sqrt(e * e + z * z), plain)
+    return _envelope(e, np.asarray(dq_d, float), np.asarray(lambda0, float), np.asarray(xi, float))
+
+
+@jitable
+def envelope(e: float, de: float, lambda0: float, xi: float) -> float:
+    """One joint's :func:`envelope_amplitude` from e = q_d - q* [rad] and de = dq_d [rad/s]."""
+    if xi != 0.0 and abs(xi) < 1.0:
+        w0 = np.sqrt(lambda0)
+        z = (de + xi * w0 * e) / (w0 * np.sqrt(1.0 - xi * xi))
+        return np.sqrt(e * e + z * z)
+    return np.sqrt(e * e + de * de / lambda0)
+
+
+#: :func:`envelope` as a compiled ufunc (broadcasting, elementwise).
+_envelope = numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True)(envelope)
+
+
+@jit
+@no_type_check
+def _trigger_amplitudes(e, de, systems, index, use, xi_next, phi, xi_now, lam, out):  # pragma: no cover
+    """max_i envelope of each selected system (see ScheduleState.trigger_amplitude), (S,).
+
+    Where ``use[phase]``, (e, de) first goes through the ramp's transition ``phi[phase, b]`` and
+    the envelope takes the next phase's xi; else the current xi ``xi_now[b]``. NaN propagates.
+    """
+    for r in range(systems.shape[0]):
+        b = systems[r]
+        p = index[b]
+        xi = xi_next[p] if use[p] else xi_now[b]
+        best = -np.inf
+        for i in range(e.shape[1]):
+            ee, dd = e[r, i], de[r, i]
+            if use[p]:
+                ee, dd = (phi[p, b, 0, 0] * ee + phi[p, b, 0, 1] * dd,
+                          phi[p, b, 1, 0] * ee + phi[p, b, 1, 1] * dd)
+            a = envelope(ee, dd, lam[b], xi)
+            if np.isnan(a) or a > best:
+                best = a
+        out[r] = best
 
 
 def desired_amplitude(q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float) -> FloatArray:
