@@ -22,7 +22,6 @@ from sea_pin.engine.budget import MAX_MEMORY
 from sea_pin.engine.loop import (
     CHUNK_BYTES,
     STAGE_BYTES,
-    VIEW_BYTES,
     WORK_BYTES,
     Engine,
     make_systems,
@@ -53,8 +52,9 @@ CASES = {
     "filter damping 1e-9": (["simulate", "EXP"], "x 800000000 RK4 substeps (h K/D <= 0.5"),
     "filter stiffness 1e10": (["simulate", "--stiffness", "1e10,1e10", "--duration", "1"],
                               "motor filter of 1 run(s) x 1001 samples x 6250000 RK4 substeps"),
-    "plant memory": (["simulate", "--substeps", "10000000", "--duration", "0.01"],
-                     "one sample of 1 run(s) at 10000000 RK4 substeps (the plant's work rows) would keep"),
+    "plant memory": (["simulate", "--substeps", "100000000", "--duration", "0.001"],
+                     "one sample of 1 run(s) at 100000000 RK4 substeps (the motor torques at its stage "
+                     "times) would keep"),
     "design budget": (["design", "--robot", "paper-hw", "--budget", "1000000"],
                       "1000000 design runs of 10001 samples"),
     "reproduce grid": (["reproduce", "--grid", "100000"], "a 100000 x 100000 sweep"),
@@ -104,10 +104,11 @@ def test_a_chunk_of_fine_plant_steps_is_shortened_to_its_memory_bound():
     engine = Engine(systems, PaperLaw())
     assert engine.chunk == CHUNK_BYTES // (20_000 * 2 * STAGE_BYTES) == 209
     assert Engine(make_systems(robot, 2.0), PaperLaw()).chunk == 1000  # the default elsewhere
-    assert 2_000_000 * (2 * WORK_BYTES + VIEW_BYTES) / 1024**2 == pytest.approx(6165, abs=1)
-    assert 6165 * 1024**2 > MAX_MEMORY
-    with pytest.raises(ConfigurationError, match="one sample of 1 run.* would keep 6.16e\\+03 MiB"):
-        make_systems(robot, 0.001, substeps=2_000_000)
+    # one sample of 1e8 substeps: its motor torques at the stage times, 2 x 1e8 x 2 joints x 16 B
+    assert (2.0 * 100_000_000 * 2 * STAGE_BYTES + 2 * WORK_BYTES) / 1024**2 == pytest.approx(6104, abs=1)
+    assert 6104 * 1024**2 > MAX_MEMORY
+    with pytest.raises(ConfigurationError, match="one sample of 1 run.* would keep 6.1e\\+03 MiB"):
+        make_systems(robot, 0.001, substeps=100_000_000)
 
 
 def test_every_run_of_a_study_reports_to_an_observer():

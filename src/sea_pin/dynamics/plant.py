@@ -164,33 +164,15 @@ class PlantRK4:
         nb, n = self.K.shape
         self.n, self.nb, self.h, self.aba = n, nb, float(h), aba
         self._next = np.zeros((nb, 4 * n))
-        self._work = np.zeros((0, nb, WORK * n))
-
-    def _own(self, steps: int) -> FloatArray:
-        """The work rows for ``steps`` steps, and views of them for every stage's ABA."""
-        if len(self._work) != steps:
-            n, nb = self.n, self.nb
-            self._work = np.zeros((steps, nb, WORK * n))
-            # a batch of one: 1-D views (pin.aba takes vectors), else (systems, n) strided views
-            rows = [w[0] if nb == 1 else w for w in self._work]
-            self._views = [
-                (
-                    self._work[j],
-                    [
-                        tuple(r[..., (Z_AT + 4 * i + f) * n : (Z_AT + 4 * i + f + 1) * n] for f in range(3))
-                        + (r[..., (A_AT + i) * n : (A_AT + 1 + i) * n],)
-                        for i in range(4)
-                    ],
-                    self._work[j + 1] if j + 1 < steps else self._next,
-                )
-                for j, r in enumerate(rows)
-            ]
-        return self._work
-
-    @property
-    def work(self) -> FloatArray:
-        """The last :meth:`advance`'s work rows, (steps, systems, WORK n) (see the class docstring)."""
-        return self._work
+        #: The work row of the step in progress (see the class docstring), (systems, WORK n).
+        self.work = np.zeros((nb, WORK * n))
+        # a batch of one: 1-D views (pin.aba takes vectors), else (systems, n) strided views
+        r = self.work[0] if nb == 1 else self.work
+        self._stages = [
+            tuple(r[..., (Z_AT + 4 * i + f) * n : (Z_AT + 4 * i + f + 1) * n] for f in range(3))
+            + (r[..., (A_AT + i) * n : (A_AT + 1 + i) * n],)
+            for i in range(4)
+        ]
 
     def __call__(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """States after one step from x (systems, 4n) with motor torques u (systems, 3, n).
@@ -199,54 +181,56 @@ class PlantRK4:
         """
         return self.advance(x, u, 1).copy()
 
-    def advance(self, x: FloatArray, U: FloatArray, steps: int) -> FloatArray:
-        """States after ``steps`` steps from x (systems, 4n); every step's numbers stay in :attr:`work`.
+    def advance(
+        self, x: FloatArray, U: FloatArray, steps: int, each: Callable[[int, FloatArray], None] | None = None
+    ) -> FloatArray:
+        """States after ``steps`` steps from x (systems, 4n).
 
         Args:
             x: Start states.
             U: Motor torques at the 2 steps + 1 stage times, (systems, 2 steps + 1, n); step s
                 uses rows 2s, 2s+1 (twice) and 2s+2.
             steps: Number of steps.
+            each: Called as ``each(s, work)`` after step s with its work row :attr:`work`
+                (valid until the next step starts).
 
         Returns:
             The states after the steps, (systems, 4n): a buffer that the next call overwrites.
         """
-        aba, K, D, B, h = self.aba, self.K, self.D, self.B, self.h
-        work = self._own(steps)
-        work[0, :, : 4 * self.n] = x
-        _first_stage(work[0], U, 0, K, D)
-        last = steps - 1
-        for s, (w, stages, dst) in enumerate(self._views):
-            for j, (zq, zv, zt, a) in enumerate(stages):
+        aba, K, D, B, h, w, nxt = self.aba, self.K, self.D, self.B, self.h, self.work, self._next
+        start = np.ascontiguousarray(x, dtype=float)
+        for s in range(steps):
+            _first_stage(w, start, U, s, K, D)
+            for j, (zq, zv, zt, a) in enumerate(self._stages):
                 if j:
                     _next_stage(w, j, K, D, B, h)
                 aba(zq, zv, zt, a)
-            _finish(w, dst, U, s, s < last, K, D, B, h)
-        return self._next
-
-
-@jitable
-@no_type_check
-def _stage_zero(w, U, s, b, i, n, K, D):  # pragma: no cover (compiled)
-    """Joint i of system b: step s's motor torques (rows 2s..2s+2 of U) and its stage 0 (y_0 = x)."""
-    for r in range(3):
-        w[b, (U_AT + r) * n + i] = U[b, 2 * s + r, i]
-    q, dq, th, dth = w[b, i], w[b, n + i], w[b, 2 * n + i], w[b, 3 * n + i]
-    z = Z_AT * n
-    w[b, z + i] = q
-    w[b, z + n + i] = dq
-    w[b, z + 2 * n + i] = spring_torque(q, dq, th, dth, K, D)
-    w[b, z + 3 * n + i] = dth
+            _finish(w, nxt, B, h)
+            if each is not None:
+                each(s, w)
+            start = nxt
+        return nxt
 
 
 @jit
 @no_type_check
-def _first_stage(w, U, s, K, D):  # pragma: no cover (compiled)
-    """Stage 0 of step s in work row w (systems, WORK n) for every system."""
+def _first_stage(w, x, U, s, K, D):  # pragma: no cover (compiled)
+    """Step s's start x (systems, 4n), motor torques (rows 2s..2s+2 of U) and stage 0 (y_0 = x) into w."""
     nb, n = K.shape
+    z = Z_AT * n
     for b in range(nb):
         for i in range(n):
-            _stage_zero(w, U, s, b, i, n, K[b, i], D[b, i])
+            for r in range(3):
+                w[b, (U_AT + r) * n + i] = U[b, 2 * s + r, i]
+            q, dq, th, dth = x[b, i], x[b, n + i], x[b, 2 * n + i], x[b, 3 * n + i]
+            w[b, i] = q
+            w[b, n + i] = dq
+            w[b, 2 * n + i] = th
+            w[b, 3 * n + i] = dth
+            w[b, z + i] = q
+            w[b, z + n + i] = dq
+            w[b, z + 2 * n + i] = spring_torque(q, dq, th, dth, K[b, i], D[b, i])
+            w[b, z + 3 * n + i] = dth
 
 
 @jit
@@ -273,12 +257,12 @@ def _next_stage(w, j, K, D, B, h):  # pragma: no cover (compiled)
 
 @jit
 @no_type_check
-def _finish(w, dst, U, s, more, K, D, B, h):  # pragma: no cover (compiled)
-    """The step's result into dst[:, :4n]; with ``more``, dst is the next step's row: its stage 0 too.
+def _finish(w, dst, B, h):  # pragma: no cover (compiled)
+    """The step's result x' (systems, 4n) into dst.
 
     k_j = (dq_j, a_j, dtheta_j, B^-1 (u_j - tau_j)) of the four stages, combined per entry.
     """
-    nb, n = K.shape
+    nb, n = B.shape
     z0, z1, z2, z3 = Z_AT * n, (Z_AT + 4) * n, (Z_AT + 8) * n, (Z_AT + 12) * n
     u0, u1, u2, u3 = ((U_AT + U_OF_STAGE[0]) * n, (U_AT + U_OF_STAGE[1]) * n,
                       (U_AT + U_OF_STAGE[2]) * n, (U_AT + U_OF_STAGE[3]) * n)
@@ -300,6 +284,3 @@ def _finish(w, dst, U, s, more, K, D, B, h):  # pragma: no cover (compiled)
                 motor_acceleration(w[b, u2 + i], w[b, z2 + 2 * n + i], Bi),
                 motor_acceleration(w[b, u3 + i], w[b, z3 + 2 * n + i], Bi),
             )
-        if more:
-            for i in range(n):
-                _stage_zero(dst, U, s + 1, b, i, n, K[b, i], D[b, i])

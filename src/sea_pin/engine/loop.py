@@ -22,6 +22,7 @@ import pickle
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -53,11 +54,9 @@ HELD_H_OMEGA = 0.1
 #: arrays of plant, desired and law signals).
 KEPT_BYTES = 30 * 8
 
-#: Bytes per system, plant RK4 substep and joint of the plant's work rows (one sample's
-#: steps: :data:`~sea_pin.dynamics.plant.WORK` numbers per joint).
+#: Bytes per system and joint of the plant's work row (the step in progress:
+#: :data:`~sea_pin.dynamics.plant.WORK` numbers per joint).
 WORK_BYTES = WORK * 8
-#: Bytes per plant RK4 substep of the work rows' precomputed stage views (measured: 2.7 kB).
-VIEW_BYTES = 2800
 #: Bytes per system, plant RK4 substep and joint that a chunk holds for every sample: the
 #: feed-forward at the stage times (2 per substep).
 STAGE_BYTES = 2 * 8
@@ -199,8 +198,8 @@ def make_systems(
         "shorten the run, coarsen the grid, or lower the stiffness / give fewer --substeps",
     )
     check_memory(
-        f"one sample of {nb} run(s) at {substeps} RK4 substeps (the plant's work rows)",
-        float(substeps) * (nb * n * WORK_BYTES + VIEW_BYTES),
+        f"one sample of {nb} run(s) at {substeps} RK4 substeps (the motor torques at its stage times)",
+        2.0 * substeps * nb * n * STAGE_BYTES + nb * n * WORK_BYTES,
         "lower the stiffness or give fewer --substeps",
     )
     if keep:
@@ -452,9 +451,8 @@ class Engine:
             if k + 1 >= T or not alive.any():
                 intervals[c] = 0.0
                 continue
-            x[:] = step.advance(x, U, S)
-            if self.account_energy:
-                self.energy.interval(step.work, self._weights, intervals[c])
+            each = partial(self._energy_step, intervals[c]) if self.account_energy else None
+            x[:] = step.advance(x, U, S, each)
             bad = diverged(x) & alive
             if bad.any():
                 for b in np.flatnonzero(bad).tolist():
@@ -474,6 +472,10 @@ class Engine:
             last = self.backend.aba(np.ascontiguousarray(q[-1]), np.ascontiguousarray(dq[-1]), tau)
         self.energy.update(t, dt, q, dq, intervals, min(k1, T - 1) - k0, law.window, last)
         return x
+
+    def _energy_step(self, out: FloatArray, step: int, work: FloatArray) -> None:
+        """Add a plant step's work row to its sample interval's energy numbers ``out``."""
+        self.energy.interval(work, step, self._weights, out)
 
     def _result(
         self,

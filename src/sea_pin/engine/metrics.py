@@ -463,9 +463,12 @@ class EnergyAccumulator:
             ),
         }
 
-    def interval(self, work: FloatArray, w: FloatArray, out: FloatArray) -> None:
-        """The energy numbers of one sample interval from the plant's work rows into out (B, fields + n)."""
-        interval_energy(work, w, self.params, out)
+    def interval(self, work: FloatArray, step: int, w: FloatArray, out: FloatArray) -> None:
+        """Add plant step ``step`` of a sample interval (its work row) to the interval's numbers.
+
+        ``out`` (B, fields + n); step 0 starts them, and the steps of an interval come in order.
+        """
+        interval_energy(work, step, w, self.params, out)
 
     def update(
         self,
@@ -550,45 +553,51 @@ INTERVAL_FIELDS = ("net", "damping", "positive", "copper", "electrical", "peak_p
 
 @jit
 @no_type_check
-def interval_energy(work, w, params, out):  # pragma: no cover (compiled)
-    """The RK4-stage quadratures of one sample interval, system by system.
+def interval_energy(work, step, w, params, out):  # pragma: no cover (compiled)
+    """The RK4-stage quadratures of a sample interval, one plant step at a time, system by system.
 
-    From the plant's work rows (S, B, WORK n) of the interval's steps: the sums over steps and
-    stages (weights w) of the joint sums of the mechanical power, the damping power,
-    max(0, mechanical power) per joint, the copper loss and the electrical power; the largest
-    total mechanical power and |tau_m| at a stage; and the link acceleration at the interval's
-    start. ``params`` (5, B, n): gear ratio, torque constant, gearbox efficiency, winding
-    resistance, spring damping. ``out`` (B, len(INTERVAL_FIELDS) + n).
+    From the plant's work row (B, WORK n) of the interval's step ``step``, added to ``out``
+    (B, len(INTERVAL_FIELDS) + n), which step 0 starts: the sums over steps and stages (weights
+    w) of the joint sums of the mechanical power, the damping power, max(0, mechanical power)
+    per joint, the copper loss and the electrical power; the largest total mechanical power
+    and |tau_m| at a stage; and the link acceleration at the interval's start. ``params``
+    (5, B, n): gear ratio, torque constant, gearbox efficiency, winding resistance, spring
+    damping.
     """
-    S, nb, width = work.shape
+    nb, width = work.shape
     n = width // WORK
     for b in range(nb):
-        e_net = e_damp = e_pos = e_cu = e_el = 0.0
-        peak_p = -np.inf
-        peak_t = 0.0
-        for j in range(S):
-            for i in range(4):
-                u_col = (U_AT + U_OF_STAGE[i]) * n
-                z_col = (Z_AT + 4 * i) * n
-                s_net = s_damp = s_pos = s_cu = s_el = 0.0
-                for k in range(n):
-                    tau = work[j, b, u_col + k]
-                    dq = work[j, b, z_col + n + k]
-                    dth = work[j, b, z_col + 3 * n + k]
-                    pm = en.mechanical_power(tau, dth)
-                    cur = en.motor_current(tau, params[0, b, k], params[1, b, k], params[2, b, k])
-                    s_net += pm
-                    s_damp += en.damping_power(dq, dth, params[4, b, k])
-                    s_pos += max(pm, 0.0)
-                    s_cu += en.copper_loss(cur, params[3, b, k])
-                    s_el += en.electrical_power(tau, dth, cur, params[3, b, k], params[2, b, k])
-                    peak_t = max(peak_t, abs(tau))
-                e_net += w[i] * s_net
-                e_damp += w[i] * s_damp
-                e_pos += w[i] * s_pos
-                e_cu += w[i] * s_cu
-                e_el += w[i] * s_el
-                peak_p = max(peak_p, s_net)
+        if step == 0:
+            e_net = e_damp = e_pos = e_cu = e_el = 0.0
+            peak_p = -np.inf
+            peak_t = 0.0
+            for k in range(n):
+                out[b, len(INTERVAL_FIELDS) + k] = work[b, A_AT * n + k]
+        else:
+            e_net, e_damp, e_pos, e_cu, e_el = out[b, 0], out[b, 1], out[b, 2], out[b, 3], out[b, 4]
+            peak_p, peak_t = out[b, 5], out[b, 6]
+        for i in range(4):
+            u_col = (U_AT + U_OF_STAGE[i]) * n
+            z_col = (Z_AT + 4 * i) * n
+            s_net = s_damp = s_pos = s_cu = s_el = 0.0
+            for k in range(n):
+                tau = work[b, u_col + k]
+                dq = work[b, z_col + n + k]
+                dth = work[b, z_col + 3 * n + k]
+                pm = en.mechanical_power(tau, dth)
+                cur = en.motor_current(tau, params[0, b, k], params[1, b, k], params[2, b, k])
+                s_net += pm
+                s_damp += en.damping_power(dq, dth, params[4, b, k])
+                s_pos += max(pm, 0.0)
+                s_cu += en.copper_loss(cur, params[3, b, k])
+                s_el += en.electrical_power(tau, dth, cur, params[3, b, k], params[2, b, k])
+                peak_t = max(peak_t, abs(tau))
+            e_net += w[i] * s_net
+            e_damp += w[i] * s_damp
+            e_pos += w[i] * s_pos
+            e_cu += w[i] * s_cu
+            e_el += w[i] * s_el
+            peak_p = max(peak_p, s_net)
         out[b, 0] = e_net
         out[b, 1] = e_damp
         out[b, 2] = e_pos
@@ -596,8 +605,6 @@ def interval_energy(work, w, params, out):  # pragma: no cover (compiled)
         out[b, 4] = e_el
         out[b, 5] = peak_p
         out[b, 6] = peak_t
-        for k in range(n):
-            out[b, len(INTERVAL_FIELDS) + k] = work[0, b, A_AT * n + k]
 
 
 @jit
