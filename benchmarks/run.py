@@ -9,7 +9,8 @@ W2: the 36 x 36 sweep over [100, 800]^2 on paper-sim, 10 s per point at 1 kHz, t
 
 "Before" is a checkout of ``--before`` (default: the last commit before the one-engine
 refactor), extracted with ``git archive`` into a temporary folder and timed in a child process
-interleaved with the current code, so every ratio divides two medians of the same run.
+interleaved with the current code, so every ratio divides two medians of the same run. W2's
+sweeps of both codes run in fresh child processes (W1's current runs in this one).
 
 Usage: ``python benchmarks/run.py [--repeats 3] [--stride 1] [--workers 2] [--only w1|w2]
 [--before REV | --no-before]``. OMP_WAIT_POLICY=passive is set before Pinocchio loads.
@@ -22,11 +23,9 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 import argparse  # noqa: E402
-import concurrent.futures as cf  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
-import resource  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -74,6 +73,43 @@ print(json.dumps(time.perf_counter() - t0))
 """
 
 
+#: The same sweep on the current code, in a fresh child process like the "before" runs; prints
+#: its time, its peak RSS and the points' statuses as JSON.
+NOW_W2 = """
+import concurrent.futures as cf, json, resource, sys, time
+import numpy as np
+from sea_pin.studies.experiment import Experiment
+from sea_pin.studies.sweep import grid_substeps, run_sweep
+stride, workers = int(sys.argv[1]), int(sys.argv[2])
+full = np.linspace(100.0, 800.0, 36)
+k = full[::stride]
+exp = Experiment(robot="paper-sim", duration=10.0, feedforward="average")
+exp = exp.replace(substeps=grid_substeps(exp, [(a, b) for a in full for b in full]))
+points = k.size ** 2
+t0 = time.perf_counter()
+if workers > 1:
+    with cf.ProcessPoolExecutor(workers) as ex:
+        res = run_sweep(exp, k, k, executor=ex, progress=False, batch_size=-(-points // workers))
+else:
+    res = run_sweep(exp, k, k, progress=False, batch_size=points)
+t = time.perf_counter() - t0
+rss = resource.getrusage(resource.RUSAGE_SELF if workers <= 1 else resource.RUSAGE_CHILDREN).ru_maxrss
+statuses = {s: int(np.sum(res.status == s)) for s in ("ok", "limit", "incomplete", "diverged", "failed")}
+print(json.dumps({"t": t, "rss_mib": rss / 1024, "statuses": statuses}))
+"""
+
+#: This checkout's sources (what NOW_W2 imports).
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+def run_child(src: Path, code: str, *args: object):
+    """Run ``code`` in a fresh interpreter that imports sea_pin from ``src``; its last line as JSON."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def timed(fn, repeats):
     """Median wall time of ``repeats`` calls, and the last call's result."""
     times, out = [], None
@@ -104,10 +140,7 @@ class Before:
         subprocess.run(["tar", "-x", "-C", self.tmp.name], input=archive, check=True)
 
     def run(self, code: str, *args: object) -> float:
-        env = {**os.environ, "PYTHONPATH": str(Path(self.tmp.name) / "src")}
-        out = subprocess.run([sys.executable, "-c", code, *map(str, args)], env=env, check=True,
-                             capture_output=True, text=True).stdout
-        return float(json.loads(out.strip().splitlines()[-1]))
+        return float(run_child(Path(self.tmp.name) / "src", code, *args))
 
 
 def w1(repeats, before):
@@ -157,33 +190,34 @@ def w2(repeats, stride, workers, baseline_points, before):
     def row(name, t):
         return [name, f"{t:.1f}", f"{t / (points * steps) * 1e6:.2f}", f"{base * points * steps / t:.1f}×"]
 
-    def sweep(executor=None):
-        batch = points if executor is None else -(-points // workers)
-        return run_sweep(exp, k, k, executor=executor, progress=False, batch_size=batch)
+    # both codes run in fresh child processes, one after the other, so that neither inherits this
+    # process's heap or the state left by W1 and the baseline runs
+    def now(workers_):
+        runs = [run_child(SRC, NOW_W2, stride, workers_) for _ in range(repeats)]
+        return statistics.median(r["t"] for r in runs), runs[-1]
 
     if before is not None:
         old1 = statistics.median(before.run(BEFORE_W2, stride, 1) for _ in range(repeats))
         rows.append(row(f"`run_sweep` before the engine ({before.rev}), 1 process", old1))
-    t1, res = timed(sweep, repeats)
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t1, last = now(1)
+    rss = last["rss_mib"]
     rows.append(row("`run_sweep` (the engine), 1 process", t1))
     ratios = [] if before is None else [("1 process", t1 / old1)]
+    worker_rss = None
     if workers > 1:
         if before is not None:
             old2 = statistics.median(before.run(BEFORE_W2, stride, workers) for _ in range(repeats))
             name = f"`run_sweep` before the engine ({before.rev}), {workers} worker processes"
             rows.append(row(name, old2))
-        with cf.ProcessPoolExecutor(workers) as ex:
-            t2, res = timed(lambda: sweep(ex), repeats)
+        t2, last = now(workers)
+        worker_rss = last["rss_mib"]
         rows.append(row(f"`run_sweep` (the engine), {workers} worker processes", t2))
         if before is not None:
             ratios.append((f"{workers} workers", t2 / old2))
-    statuses = {s: int(np.sum(res.status == s)) for s in ("ok", "limit", "incomplete", "diverged", "failed")}
     table(["method", "wall [s]", "µs/system-step", "ratio"], rows)
-    print(f"statuses {statuses}")
+    print(f"statuses {last['statuses']}")
     for name, r in ratios:
         print(f"now / before ({name}): {r:.3f}")
-    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     # memory, apart from the timings (tracemalloc slows numpy's allocations): the same grid with
     # runs of a tenth of the length; only per-point summaries and one time chunk are kept, so the
     # peak does not grow with the run's length
@@ -192,7 +226,8 @@ def w2(repeats, stride, workers, baseline_points, before):
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     print(f"memory of the {points}-point sweep in one process: max RSS {rss:.0f} MiB (10 s runs), "
-          f"{peak / 2**20:.1f} MiB traced by tracemalloc (1 s runs); worker/child max RSS {child:.0f} MiB")
+          f"{peak / 2**20:.1f} MiB traced by tracemalloc (1 s runs)"
+          + ("" if worker_rss is None else f"; largest worker's max RSS {worker_rss:.0f} MiB"))
 
 
 def main():
