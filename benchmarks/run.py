@@ -52,34 +52,13 @@ from sea_pin.experiment import Experiment, run_experiment
 exp = Experiment(robot="paper-hw", duration=20.0, feedforward="average")
 t0 = time.perf_counter(); run_experiment(exp); print(json.dumps(time.perf_counter() - t0))
 """
-BEFORE_W2 = """
-import concurrent.futures as cf, json, sys, time
-import numpy as np
-from sea_pin.experiment import Experiment
-from sea_pin.sweep import grid_substeps, run_sweep
-stride, workers = int(sys.argv[1]), int(sys.argv[2])
-full = np.linspace(100.0, 800.0, 36)
-k = full[::stride]
-exp = Experiment(robot="paper-sim", duration=10.0, feedforward="average")
-exp = exp.replace(substeps=grid_substeps(exp, [(a, b) for a in full for b in full]))
-points = k.size ** 2
-t0 = time.perf_counter()
-if workers > 1:
-    with cf.ProcessPoolExecutor(workers) as ex:
-        run_sweep(exp, k, k, executor=ex, progress=False, batch_size=-(-points // workers))
-else:
-    run_sweep(exp, k, k, progress=False, batch_size=points)
-print(json.dumps(time.perf_counter() - t0))
-"""
-
-
-#: The same sweep on the current code, in a fresh child process like the "before" runs; prints
-#: its time, its peak RSS and the points' statuses as JSON.
-NOW_W2 = """
+#: W2's sweep in a fresh child process, for the API of either code (its module names filled
+#: in); prints its time, peak RSS and the points' statuses as JSON.
+W2_CODE = """
 import concurrent.futures as cf, json, resource, sys, time
 import numpy as np
-from sea_pin.studies.experiment import Experiment
-from sea_pin.studies.sweep import grid_substeps, run_sweep
+from sea_pin.{experiment} import Experiment
+from sea_pin.{sweep} import grid_substeps, run_sweep
 stride, workers = int(sys.argv[1]), int(sys.argv[2])
 full = np.linspace(100.0, 800.0, 36)
 k = full[::stride]
@@ -94,9 +73,12 @@ else:
     res = run_sweep(exp, k, k, progress=False, batch_size=points)
 t = time.perf_counter() - t0
 rss = resource.getrusage(resource.RUSAGE_SELF if workers <= 1 else resource.RUSAGE_CHILDREN).ru_maxrss
-statuses = {s: int(np.sum(res.status == s)) for s in ("ok", "limit", "incomplete", "diverged", "failed")}
-print(json.dumps({"t": t, "rss_mib": rss / 1024, "statuses": statuses}))
+status = np.asarray(getattr(res, "status", []))
+statuses = {{s: int(np.sum(status == s)) for s in ("ok", "limit", "incomplete", "diverged", "failed")}}
+print(json.dumps({{"t": t, "rss_mib": rss / 1024, "statuses": statuses}}))
 """
+BEFORE_W2 = W2_CODE.format(experiment="experiment", sweep="sweep")
+NOW_W2 = W2_CODE.format(experiment="studies.experiment", sweep="studies.sweep")
 
 #: This checkout's sources (what NOW_W2 imports).
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -139,8 +121,9 @@ class Before:
                                  capture_output=True).stdout
         subprocess.run(["tar", "-x", "-C", self.tmp.name], input=archive, check=True)
 
-    def run(self, code: str, *args: object) -> float:
-        return float(run_child(Path(self.tmp.name) / "src", code, *args))
+    def run(self, code: str, *args: object):
+        """``code``'s JSON result in a child process that imports this checkout."""
+        return run_child(Path(self.tmp.name) / "src", code, *args)
 
 
 def w1(repeats, before):
@@ -153,7 +136,7 @@ def w1(repeats, before):
         run_experiment(exp)
         now.append(time.perf_counter() - t0)
         if before is not None:
-            old.append(before.run(BEFORE_W1))
+            old.append(float(before.run(BEFORE_W1)))
     base_t, _ = timed(lambda: run_baseline(exp), max(1, repeats // 2))
     rows = [("baseline per-step loop (baseline.py)", base_t)]
     if before is not None:
@@ -197,7 +180,7 @@ def w2(repeats, stride, workers, baseline_points, before):
         return statistics.median(r["t"] for r in runs), runs[-1]
 
     if before is not None:
-        old1 = statistics.median(before.run(BEFORE_W2, stride, 1) for _ in range(repeats))
+        old1 = statistics.median(before.run(BEFORE_W2, stride, 1)["t"] for _ in range(repeats))
         rows.append(row(f"`run_sweep` before the engine ({before.rev}), 1 process", old1))
     t1, last = now(1)
     rss = last["rss_mib"]
@@ -206,7 +189,7 @@ def w2(repeats, stride, workers, baseline_points, before):
     worker_rss = None
     if workers > 1:
         if before is not None:
-            old2 = statistics.median(before.run(BEFORE_W2, stride, workers) for _ in range(repeats))
+            old2 = statistics.median(before.run(BEFORE_W2, stride, workers)["t"] for _ in range(repeats))
             name = f"`run_sweep` before the engine ({before.rev}), {workers} worker processes"
             rows.append(row(name, old2))
         t2, last = now(workers)

@@ -212,6 +212,16 @@ class PlantRK4:
         return nxt
 
 
+@jitable
+@no_type_check
+def _store_stage(w, b, at, n, q, dq, th, dth, K, D):  # pragma: no cover (compiled)
+    """One joint's stage record (q, dq, tau, dtheta) at column ``at`` (stride n) of system b's row."""
+    w[b, at] = q
+    w[b, at + n] = dq
+    w[b, at + 2 * n] = spring_torque(q, dq, th, dth, K, D)
+    w[b, at + 3 * n] = dth
+
+
 @jit
 @no_type_check
 def _first_stage(w, x, U, s, K, D):  # pragma: no cover (compiled)
@@ -227,10 +237,7 @@ def _first_stage(w, x, U, s, K, D):  # pragma: no cover (compiled)
             w[b, n + i] = dq
             w[b, 2 * n + i] = th
             w[b, 3 * n + i] = dth
-            w[b, z + i] = q
-            w[b, z + n + i] = dq
-            w[b, z + 2 * n + i] = spring_torque(q, dq, th, dth, K[b, i], D[b, i])
-            w[b, z + 3 * n + i] = dth
+            _store_stage(w, b, z + i, n, q, dq, th, dth, K[b, i], D[b, i])
 
 
 @jit
@@ -249,10 +256,7 @@ def _next_stage(w, j, K, D, B, h):  # pragma: no cover (compiled)
             dq = rk4_stage(w[b, n + i], h, j, w[b, a + i])
             th = rk4_stage(w[b, 2 * n + i], h, j, w[b, p + 3 * n + i])
             dth = rk4_stage(w[b, 3 * n + i], h, j, ddth)
-            w[b, z + i] = q
-            w[b, z + n + i] = dq
-            w[b, z + 2 * n + i] = spring_torque(q, dq, th, dth, K[b, i], D[b, i])
-            w[b, z + 3 * n + i] = dth
+            _store_stage(w, b, z + i, n, q, dq, th, dth, K[b, i], D[b, i])
 
 
 @jit
