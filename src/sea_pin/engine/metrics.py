@@ -470,17 +470,8 @@ class EnergyAccumulator:
         """
         interval_energy(work, step, w, self.params, out)
 
-    def update(
-        self,
-        t: FloatArray,
-        dt: float,
-        q: FloatArray,
-        dq: FloatArray,
-        intervals: FloatArray,
-        stepped: int,
-        window: FloatArray,
-        last_ddq: FloatArray | None,
-    ) -> None:
+    def update(self, t: FloatArray, dt: float, q: FloatArray, dq: FloatArray, intervals: FloatArray,
+               stepped: int, window: FloatArray, last_ddq: FloatArray | None) -> None:
         """Add a chunk of C samples.
 
         Args:
