@@ -336,6 +336,7 @@ class ScheduleState:
         self.switch_times: list[list[float]] = [[0.0] for _ in range(nb)]
         self._ramp_end = -np.inf  # latest end of a ramp in progress, over the batch
         self._phi: dict[int, FloatArray] = {}
+        self._triggers: dict[bool, tuple[np.ndarray, FloatArray, FloatArray]] = {}
         #: Whether each phase ends on an amplitude trigger, (phases,).
         self.waits = np.array([p.until_amplitude is not None for p in schedule.phases])
         self._update_checks(np.arange(nb))
@@ -445,7 +446,7 @@ class ScheduleState:
         Whether it looks past the ramp into the next phase, that phase's xi, and the ramp's
         transition (phases, B, 2, 2) (zero where unused).
         """
-        cache: dict[bool, Any] = self.__dict__.setdefault("_triggers", {})
+        cache = self._triggers
         if per_mode not in cache:
             phases = self.schedule.phases
             use = np.array([not per_mode and ph.until_amplitude is not None and p < self.last

@@ -10,7 +10,7 @@ checkpoint may be written and progress is reported. A single run is a batch of o
 
 Every system's numbers are the same bits whatever its batch, the chunking, or whether the run
 was resumed from a checkpoint: batched Pinocchio calls evaluate the same algorithm per
-column, per-system affine maps are applied by one compiled loop (``sea_pin._jit``), and
+column, the plant's RK4 stages run in compiled loops over the systems (``sea_pin._jit``), and
 every sum runs sample after sample.
 """
 
@@ -30,7 +30,6 @@ import numpy as np
 
 from .._io import atomic_write
 from .._validation import FloatArray
-from ..dynamics.energy import stage_weights
 from ..dynamics.model import SeaRobot
 from ..dynamics.plant import WORK, PlantRK4, diverged, divergence_error, spring_torque
 from ..dynamics.shaping import motor_loop_margin, two_mass_modes
@@ -308,7 +307,6 @@ class Engine:
             raise ParameterError(f"chunk={chunk!r} must be a positive integer")
         self.chunk = int(chunk)
         self._intervals = np.zeros((0, nb, len(INTERVAL_FIELDS) + n))
-        self._weights = stage_weights(systems.dt / systems.substeps)
         models = [r.model for r in systems.robots]
         self.backend = (
             systems.backend
@@ -355,6 +353,7 @@ class Engine:
             },
             2.0 * np.pi / np.sqrt(lam),
             self.backend.rnea,
+            systems.dt / systems.substeps,
         )
 
     def run(
@@ -451,7 +450,7 @@ class Engine:
             if k + 1 >= T or not alive.any():
                 intervals[c] = 0.0
                 continue
-            each = partial(self._energy_step, intervals[c]) if self.account_energy else None
+            each = partial(self.energy.interval, out=intervals[c]) if self.account_energy else None
             x[:] = step.advance(x, U, S, each)
             bad = diverged(x) & alive
             if bad.any():
@@ -472,10 +471,6 @@ class Engine:
             last = self.backend.aba(np.ascontiguousarray(q[-1]), np.ascontiguousarray(dq[-1]), tau)
         self.energy.update(t, dt, q, dq, intervals, min(k1, T - 1) - k0, law.window, last)
         return x
-
-    def _energy_step(self, out: FloatArray, step: int, work: FloatArray) -> None:
-        """Add a plant step's work row to its sample interval's energy numbers ``out``."""
-        self.energy.interval(work, step, self._weights, out)
 
     def _result(
         self,

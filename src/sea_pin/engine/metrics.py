@@ -434,10 +434,13 @@ class EnergyAccumulator:
         period: Linear oscillation period of each system [s] (B,): cycles in the window unless the
             law gives its own (:meth:`~sea_pin.laws.base.Controller.cycle_period`).
         rnea: The plant's batched inverse dynamics (rigid baseline).
+        h: The plant's RK4 step [s] (the weights of its stage quadratures).
     """
 
-    def __init__(self, params: dict[str, FloatArray], period: FloatArray, rnea: Any) -> None:
+    def __init__(self, params: dict[str, FloatArray], period: FloatArray, rnea: Any, h: float) -> None:
         self.p = params
+        #: RK4 weights of a step's four stages (:func:`~sea_pin.dynamics.energy.stage_weights`).
+        self.weights = en.stage_weights(h)
         #: The interval kernel's parameters (5, B, n).
         keys = ("gear_ratio", "torque_constant", "gearbox_efficiency", "winding_resistance", "damping")
         self.params = np.ascontiguousarray(np.stack([params[k] for k in keys]), dtype=float)
@@ -463,12 +466,13 @@ class EnergyAccumulator:
             ),
         }
 
-    def interval(self, work: FloatArray, step: int, w: FloatArray, out: FloatArray) -> None:
+    def interval(self, step: int, work: FloatArray, out: FloatArray) -> None:
         """Add plant step ``step`` of a sample interval (its work row) to the interval's numbers.
 
         ``out`` (B, fields + n); step 0 starts them, and the steps of an interval come in order.
+        (The signature of :meth:`~sea_pin.dynamics.plant.PlantRK4.advance`'s ``each``, with ``out`` bound.)
         """
-        interval_energy(work, step, w, self.params, out)
+        interval_energy(work, step, self.weights, self.params, out)
 
     def update(self, t: FloatArray, dt: float, q: FloatArray, dq: FloatArray, intervals: FloatArray,
                stepped: int, window: FloatArray, last_ddq: FloatArray | None) -> None:
