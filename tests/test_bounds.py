@@ -18,7 +18,7 @@ import pytest
 
 import sea_pin.laws.tracking as tracking
 from sea_pin import Experiment, load_robot, run_experiment
-from sea_pin.engine.budget import MAX_MEMORY
+from sea_pin.budget import MAX_MEMORY
 from sea_pin.engine.loop import (
     CHUNK_BYTES,
     STAGE_BYTES,

@@ -11,6 +11,7 @@ from sea_pin.cli import main
 from sea_pin.errors import ConfigurationError, DimensionError
 from sea_pin.studies.compare import compare_laws
 from sea_pin.studies.plant_error import Distribution, PlantError, perturbed_robot
+from sea_pin.views.compare import write_comparison
 
 
 # --------------------------------------------------------------------------- plant error
@@ -142,9 +143,11 @@ def test_compare_reports_amplitude_error_and_boundedness_under_stiffness_error(p
 
 
 def test_compare_writes_its_folder(pm10, tmp_path):
-    out = pm10["+"].save(tmp_path / "cmp")
-    names = ["amplitude.png", "compare.json", "energy.png", "report.md", "spread.png"]
-    assert sorted(p.name for p in out.iterdir()) == names
+    out = tmp_path / "cmp"
+    out.mkdir()
+    written = write_comparison(pm10["+"], out)
+    names = ["amplitude.png", "compare.json", "energy.png", "report.md", "runs.jsonl", "spread.png"]
+    assert sorted(p.name for p in out.iterdir()) == names == sorted(p.name for p in written)
     data = json.loads((out / "compare.json").read_text())
     assert set(data["laws"]) == {"paper", "threshold", "nnm"} and data["robot"] == "paper-hw"
     nominal = data["laws"]["threshold"]["nominal"]

@@ -5,9 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from sea_pin import DampingSchedule, Experiment, FlexibleJointPlant, RunResult, run_experiment
+from sea_pin import DampingSchedule, Experiment, FlexibleJointPlant, run_experiment
 from sea_pin.engine.metrics import motion_embodiment, stiffness_embodiment
 from sea_pin.errors import ConfigurationError
+from sea_pin.io import load_run, save_run
 from sea_pin.laws.pd import lagrange_weights, quartic_feedforward, stage_feedforward, stage_fractions
 from sea_pin.studies.experiment import SUMMARY_KEYS
 
@@ -112,8 +113,8 @@ def test_without_a_sustain_phase_the_window_is_whole_periods_of_the_run():
 
 
 def test_result_round_trip(sim_run, tmp_path):
-    sim_run.save(tmp_path)
-    back = RunResult.load(tmp_path)
+    save_run(sim_run, tmp_path)
+    back = load_run(tmp_path)
     np.testing.assert_array_equal(back.q, sim_run.q)
     np.testing.assert_array_equal(back.desired.theta_d, sim_run.desired.theta_d)
     summary = json.loads((tmp_path / "summary.json").read_text())

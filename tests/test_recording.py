@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sea_pin import Experiment, load_robot, run_experiment, shape_robot
-from sea_pin.engine.results import RunResult
+from sea_pin.io import load_run, save_run
 
 
 def assert_same_run(a, b):
@@ -46,12 +46,12 @@ def test_the_record_replays_the_same_run(given_robot, tmp_path):
     replay = run_experiment(Experiment.from_mapping(result.parameters["experiment"]))
     assert_same_run(result, replay)
     # through summary.json (JSON-safe) and through an experiment file
-    result.save(tmp_path / "run")
+    save_run(result, tmp_path / "run")
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert_same_run(result, run_experiment(Experiment.from_mapping(summary["parameters"]["experiment"])))
     Experiment.from_mapping(summary["parameters"]["experiment"]).to_toml(tmp_path / "exp.toml")
     assert_same_run(result, run_experiment(Experiment.from_toml(tmp_path / "exp.toml")))
-    assert RunResult.load(tmp_path / "run").parameters == summary["parameters"]
+    assert load_run(tmp_path / "run").parameters == summary["parameters"]
 
 
 def test_an_experiment_on_a_robot_object_runs_and_writes_that_robot(given_robot, tmp_path):
@@ -89,7 +89,7 @@ def test_an_unlimited_deflection_is_recorded_and_replays_through_json(tmp_path):
     exp = Experiment(robot="paper-hw", duration=0.3, sea={"deflection_limit": [np.inf, 0.2]})
     result = run_experiment(exp)
     assert result.parameters["experiment"]["sea"]["deflection_limit"] == [np.inf, 0.2]
-    result.save(tmp_path)
+    save_run(result, tmp_path)
     recorded = json.loads((tmp_path / "summary.json").read_text())["parameters"]["experiment"]
     assert recorded["sea"]["deflection_limit"] == [None, 0.2]
     replay = run_experiment(Experiment.from_mapping(recorded))

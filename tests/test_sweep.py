@@ -13,8 +13,10 @@ from hypothesis import strategies as st
 from sea_pin.cli import sweep as cli_sweep
 from sea_pin.dynamics.schedule import DampingSchedule
 from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.io import load_sweep, save_sweep
 from sea_pin.studies.experiment import Experiment, run_experiment
-from sea_pin.studies.sweep import SweepResult, grid_substeps, parse_grid, run_points, run_sweep
+from sea_pin.studies.sweep import grid_substeps, parse_grid, run_points, run_sweep
+from sea_pin.views.plotting import save_sweep_maps
 
 K1 = [300.0, 600.0]
 K2 = [350.0, 650.0]
@@ -122,7 +124,8 @@ def test_dask_executor_equals_local(base, local):
 
 
 def test_save_load_and_summary(local, tmp_path):
-    local.save(tmp_path)
+    save_sweep(local, tmp_path)
+    save_sweep_maps(local, tmp_path)
     for name in ("sweep.npz", "summary.json", "alpha.png", "beta.png"):
         assert (tmp_path / name).stat().st_size > 0
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -133,7 +136,7 @@ def test_save_load_and_summary(local, tmp_path):
     assert summary["status_counts"]["ok"] == 4
     rho = summary["spearman_alpha_beta"]
     assert -1.0 <= rho <= 1.0
-    loaded = SweepResult.load(tmp_path)
+    loaded = load_sweep(tmp_path)
     _assert_same(loaded, local)
     np.testing.assert_array_equal(loaded.k1, K1)
 
@@ -190,7 +193,7 @@ def test_cli_hooks(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "Spearman correlation of alpha with beta" in out and "argmax alpha" in out
     assert (tmp_path / "alpha.png").exists()
-    loaded = SweepResult.load(tmp_path)
+    loaded = load_sweep(tmp_path)
     assert loaded.alpha.shape == (1, 2) and np.all(loaded.status == "ok")
     bad = parser.parse_args(["--k1", "400", "--k2", "1:2:2", "--out", str(tmp_path)])
     with pytest.raises(ParameterError, match="--k1='400'"):
@@ -234,4 +237,4 @@ def test_cli_workers_equal_the_local_sweep(base, local, tmp_path):
     assert parsed.resolved_schedule() == base.resolved_schedule()
     assert parsed.resolved_seed() == base.resolved_seed()
     assert cli_sweep.run(args) == 0
-    _assert_same(SweepResult.load(tmp_path / "out"), local)
+    _assert_same(load_sweep(tmp_path / "out"), local)

@@ -7,6 +7,7 @@ import numpy as np
 
 import sea_pin
 from sea_pin.cli import main
+from sea_pin.io import load_sweep
 from sea_pin.laws.generator import Seed
 
 #: Short runs: a quick excitation (xi = -0.5 from a 0.02 rad/s seed) to 0.05 rad, one sustain
@@ -28,7 +29,7 @@ def test_sweep_over_two_ur5_joints_agrees_with_single_runs(tmp_path):
     out = tmp_path / "sweep"
     assert main(["sweep", str(tmp_path / "base.toml"), "--joints", ",".join(JOINTS),
                  "--k1", f"{K1[0]}:{K1[1]}:2", "--k2", f"{K2[0]}:{K2[0]}:1", "--out", str(out)]) == 0
-    sweep = sea_pin.SweepResult.load(out)
+    sweep = load_sweep(out)
     assert sweep.joints == (1, 2) and sweep.shape == (2, 1)
     substeps = sweep.experiment["substeps"]
     for i, k1 in enumerate(K1):

@@ -29,6 +29,7 @@ from sea_pin.dynamics.parameters import SeaParameters
 from sea_pin.dynamics.schedule import DampingSchedule
 from sea_pin.engine.results import RunResult
 from sea_pin.errors import ParameterError, RobotFileError, RobotModelError
+from sea_pin.io import save_run
 from sea_pin.studies.experiment import Experiment, run_experiment
 from sea_pin.views import meshcat as visualization
 from sea_pin.views.meshcat import (
@@ -453,7 +454,7 @@ def test_page_of_a_20_s_run_is_small_and_opens_fast(robot, tmp_path):
 
 # ------------------------------------------------------------------- entry points
 def test_view_result_from_a_result_folder(result, tmp_path):
-    folder = result.save(tmp_path / "run")
+    folder = save_run(result, tmp_path / "run")
     page = view_result(folder, tmp_path / "view.html", fps=10)
     assert abs(animation_duration(page.read_text()) - result.t[-1]) <= 0.1
 

@@ -17,10 +17,17 @@ Subpackages, in the order of the data flow:
   backend, metrics (eq. 23-24), results and checkpoints;
 * :mod:`sea_pin.studies` — experiments, stiffness sweeps, design, the paper reproduction,
   model error and the comparison of laws;
-* :mod:`sea_pin.views` — meshcat views and matplotlib figures (not loaded by ``import sea_pin``);
+* :mod:`sea_pin.io` — saving and loading every result type (atomic files, no pickles);
+* :mod:`sea_pin.views` — meshcat views, matplotlib figures and reports (not loaded by
+  ``import sea_pin``);
 * ``sea_pin.cli`` — the ``sea-pin`` command.
+
+Each layer imports only the layers before it (helpers such as :mod:`sea_pin.errors` and
+:mod:`sea_pin.budget` come first); this module, the facade, re-exports the public names.
 """
 
+from . import io as io
+from ._version import __version__ as __version__
 from .dynamics.model import SeaRobot
 from .dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, brake_orbit, nnm_family
 from .dynamics.parameters import SeaParameters
@@ -36,6 +43,7 @@ from .dynamics.shaping import (
     motor_loop_margin,
     shape_robot,
 )
+from .engine.desired import TrajectoryGenerator
 from .engine.loop import Checkpoint, simulate
 from .engine.metrics import (
     Metrics,
@@ -58,7 +66,7 @@ from .laws.base import Command, Controller, PlantState, Reference, Systems
 from .laws.generator import Seed
 from .laws.motor_filter import MotorFilter
 from .laws.nnm import NnmLaw
-from .laws.paper import PaperLaw, TrajectoryGenerator
+from .laws.paper import PaperLaw
 from .laws.passive import Passive, SetpointPD
 from .laws.threshold import ThresholdLaw
 from .laws.tracking import DesiredTrajectory, FilteredTracking
@@ -66,8 +74,6 @@ from .studies.compare import Comparison, compare_laws
 from .studies.experiment import Experiment, run_experiment
 from .studies.plant_error import PlantError
 from .studies.sweep import SweepResult, run_sweep
-
-__version__ = "0.2.0"
 
 __all__ = [
     "Checkpoint",

@@ -1,7 +1,11 @@
-"""Writing results so that a failure never leaves a half-written file or folder.
+"""Writing files so that a failure never leaves a half-written file or folder, in safe formats.
 
 :func:`atomic_write` writes one file through a temporary sibling and an atomic rename;
-:func:`atomic_output_dir` does the same for a whole output folder. Both create what they
+:func:`atomic_output_dir` does the same for a whole output folder. The formats every result
+file uses are written and read here: JSON (:func:`write_json`, :func:`read_json`, with
+:func:`json_safe` for numpy values and undefined numbers) and ``.npz`` archives of plain
+arrays (:func:`save_npz`, :func:`load_npz`: no pickled objects either way). The result types
+are saved and loaded by :mod:`sea_pin.io`, which builds on these. Both create what they
 write with the permissions of an ordinary ``open()`` (0666, or 0777 for folders, less the
 process umask: typically 0644 and 0755), unlike :func:`tempfile.mkstemp` and
 :func:`tempfile.mkdtemp`, which give 0600 and 0700.
@@ -14,12 +18,18 @@ the page cache is flushed may still lose the new content (there is no ``fsync``)
 from __future__ import annotations
 
 import contextlib
+import io
+import json
+import math
 import os
 import secrets
 import shutil
-from collections.abc import Callable, Iterator
+import zipfile
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
+
+import numpy as np
 
 from .errors import OutputExistsError
 
@@ -138,3 +148,59 @@ def _check_replaceable(target: Path, replace: bool) -> None:
         raise OutputExistsError(
             f"output path {str(target)!r} exists and is not a folder; choose another path"
         )
+
+
+# ------------------------------------------------------------------------ formats
+def json_safe(obj: Any) -> Any:
+    """Plain Python for JSON: arrays to lists, numpy scalars to numbers, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def json_text(obj: Any, *, indent: int | None = 2) -> str:
+    """``obj`` as JSON text (:func:`json_safe` first: no NaN or Infinity in the file)."""
+    return json.dumps(json_safe(obj), indent=indent, allow_nan=False)
+
+
+def write_json(path: str | os.PathLike[str], obj: Any, *, indent: int | None = 2) -> Path:
+    """Write ``obj`` as JSON (:func:`json_text`), atomically."""
+    return atomic_write_text(path, json_text(obj, indent=indent))
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """Read a JSON file (UTF-8)."""
+    return json.loads(Path(path).read_text(encoding="utf-8"))
+
+
+def save_npz(path: str | os.PathLike[str], arrays: Mapping[str, Any]) -> Path:
+    """Write arrays as a compressed ``.npz``, atomically; the bytes depend only on the arrays.
+
+    Every entry is a plain array (``allow_pickle=False``: object arrays are refused) stored with
+    a fixed timestamp, so the same arrays always give the same file.
+    """
+
+    def write(fh: BinaryIO) -> None:
+        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for key, value in arrays.items():
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+                info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                zf.writestr(info, buf.getvalue())
+
+    return atomic_write(path, write)
+
+
+def load_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file, read without unpickling anything."""
+    with np.load(Path(path), allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}

@@ -6,7 +6,7 @@ Bad input ends with a one-line ``sea-pin: error: ...`` message and the error's e
 traceback. Every option's help states its default (:class:`HelpFormatter`), and values that
 look negative ("-5,400", "-1e-3", "-inf") are read as values (:data:`NEGATIVE_VALUE`).
 
-Work and memory are estimated and bounded before a run starts (:mod:`sea_pin.engine.budget`,
+Work and memory are estimated and bounded before a run starts (:mod:`sea_pin.budget`,
 ``SEA_PIN_MAX_WORK`` and ``SEA_PIN_MAX_MEMORY``). An output folder (``--out``) is written
 atomically: the command fills a hidden temporary sibling and renames it when everything is
 written, so a failure leaves nothing behind; an existing folder is replaced only when it holds
@@ -24,7 +24,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
-from .. import __version__
+from .._version import __version__
 from ..errors import SeaPinError
 
 #: Sub-commands: name -> (module, one-line help). A module is imported only when selected.

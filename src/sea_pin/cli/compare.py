@@ -17,6 +17,7 @@ from .._io import atomic_output_dir
 from ..errors import ConfigurationError
 from ..studies.compare import DEFAULT_PERIODS, SUSTAIN_PERIODS, compare_laws
 from ..studies.plant_error import PARAMETERS, PlantError
+from ..views.compare import comparison_report, write_comparison
 from ._common import add_robot_argument
 
 
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                                   duration=args.duration, sustain_periods=args.sustain_periods,
                                   substeps=args.substeps, nnm=args.nnm,
                                   progress=lambda name: print(f"running {name} ...", file=sys.stderr))
-        names = [p.name for p in comparison.write(tmp)]
-    print(comparison.report().split("\n![")[0].rstrip())
+        names = [p.name for p in write_comparison(comparison, tmp)]
+    print(comparison_report(comparison).rstrip())
     print(f"wrote {', '.join(str(Path(args.out) / n) for n in names)}")
     return 0

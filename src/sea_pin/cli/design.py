@@ -4,18 +4,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
-from ..engine.results import json_safe
 from ..errors import ParameterError
+from ..io import save_design
 from ..studies.design import (
     DESIGN_AMPLITUDE,
     _as_bounds,
@@ -137,10 +135,8 @@ def run(args: argparse.Namespace) -> int:
             "coupling_share": coupling_share(K_star),
             "nearest_diagonal": None if diag is None else diag.tolist(),
             "one_mode_diagonal": one_mode.tolist(),
-            "optimum": result.to_dict(),
         }
-        text = json.dumps(json_safe(payload), indent=2, allow_nan=False)
-        atomic_write(tmp / "design.json", lambda f: f.write(text.encode()))
+        save_design(result, tmp, payload)
     print(f"wrote {Path(args.out) / 'design.json'}")
     return 0
 

@@ -1,4 +1,4 @@
-"""`sea-pin reproduce`: command-line front end of :mod:`sea_pin.studies.report`."""
+"""`sea-pin reproduce`: command-line front end of :mod:`sea_pin.views.report`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..engine.loop import observe_progress
 from ..errors import ConfigurationError
-from ..studies.report import reproduce
+from ..views.report import reproduce
 from ._common import echo_with, output_folder, progress_bar
 
 #: What ``sea-pin reproduce`` writes into ``--out``: report.md, reproduce.json, the figures,

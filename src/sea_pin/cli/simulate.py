@@ -11,6 +11,7 @@ import numpy as np
 
 from ..dynamics.schedule import DampingSchedule, Phase
 from ..errors import ConfigurationError
+from ..io import save_run
 from ..studies.experiment import Experiment, run_experiment
 from ._common import add_robot_arguments, floats, output_folder
 
@@ -127,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     page = None if args.html is None else Path(args.html).expanduser().resolve()
     with output_folder(args.out, "simulate", "summary.json", OUTPUTS) as tmp:
         result = run_experiment(exp)
-        result.save(tmp)
+        save_run(result, tmp)
         # the experiment as it ran (robot reference, SEA parameters, schedule, seed, substeps)
         Experiment.from_mapping(result.parameters["experiment"]).to_toml(tmp / "experiment.toml")
         _report(result.summary, exp.passive)

@@ -14,8 +14,10 @@ import numpy as np
 from .._optional import import_optional
 from ..dynamics.schedule import DampingSchedule
 from ..errors import ParameterError
+from ..io import save_sweep
 from ..studies.experiment import Experiment
 from ..studies.sweep import balanced_batch_size, die_with_parent, parse_grid, run_sweep
+from ..views.plotting import save_sweep_maps
 from ._common import add_robot_argument
 
 
@@ -106,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
             client.close()
         elif executor is not None:
             executor.shutdown()
-    result.save(args.out)
+    save_sweep(result, args.out)
+    save_sweep_maps(result, Path(args.out))
     summ = result.summary()
     best = summ["argmax"]
     if best is not None:

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from .._jit import jit, jitable
 from .._validation import FloatArray, as_scalar
 from ..errors import ConfigurationError
+from .oscillator import acceleration
 from .rk4 import STAGE_TIMES, rk4_step
 
 
@@ -566,7 +567,7 @@ def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: Array
     (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start, for every joint. xi(s) goes
     from ``xi_from`` to ``xi_to`` along :func:`smoothstep5` over ``ramp`` seconds; Phi is
     integrated with :data:`RAMP_TRANSITION_STEPS` RK4 steps of the generator's own
-    acceleration (:func:`sea_pin.laws.generator.acceleration`).
+    acceleration (:func:`sea_pin.dynamics.oscillator.acceleration`).
 
     Args:
         xi_from: Damping ratio before the ramp.
@@ -578,8 +579,6 @@ def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: Array
         Phi with shape ``broadcast(omega0, ramp).shape + (2, 2)``. Elementwise arithmetic
         only, so one system's Phi is the same whether computed alone or in a batch.
     """
-    from ..laws.generator import acceleration
-
     w0, T = np.broadcast_arrays(np.asarray(omega0, dtype=float), np.asarray(ramp, dtype=float))
     h = T / RAMP_TRANSITION_STEPS
     lam = (w0 * w0)[..., None]

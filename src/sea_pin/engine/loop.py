@@ -30,13 +30,13 @@ import numpy as np
 
 from .._io import atomic_write
 from .._validation import FloatArray
+from ..budget import check_memory, check_work, samples
 from ..dynamics.model import SeaRobot
 from ..dynamics.plant import WORK, PlantRK4, diverged, divergence_error, spring_torque
 from ..dynamics.shaping import motor_loop_margin, two_mass_modes
 from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
 from ..laws.base import Command, Controller, PlantState, Systems
 from .backend import Backend
-from .budget import check_memory, check_work, samples
 from .metrics import INTERVAL_FIELDS, Accumulator, EnergyAccumulator
 from .results import RunResult, Trajectory
 
@@ -160,7 +160,7 @@ def make_systems(
 
     Raises:
         ConfigurationError: Robots that cannot run together, or a run beyond the work or
-            memory limits (:mod:`sea_pin.engine.budget`).
+            memory limits (:mod:`sea_pin.budget`).
     """
     plant = _robots(robots, "robots")
     nominal = plant if models is None else _robots(models, "models")

@@ -2,20 +2,20 @@
 
 :class:`RunResult` is the same type for a single run (``trajectory`` set) and for a point of
 a sweep (``trajectory=None``); :class:`~sea_pin.studies.sweep.SweepResult` is built from them.
-``summary()`` is what ``summary.json`` holds (JSON-safe: ``None`` where a number is undefined,
-never NaN).
+``summary`` is what ``summary.json`` holds (JSON-safe: ``None`` where a number is undefined,
+never NaN) and :meth:`RunResult.from_summary` reads it back; the files themselves are written
+and read by :mod:`sea_pin.io` (results are data: they do no I/O and draw nothing, except the
+notebook convenience :meth:`RunResult.plot`).
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write
+from .._io import json_safe
 from .._optional import import_optional
 from .._validation import FloatArray
 from ..dynamics.energy import EnergyBlock, EnergyReport
@@ -269,6 +269,10 @@ class RunResult:
             }
         )
 
+    def record(self) -> dict[str, Any]:
+        """The summary plus the final plant state (one line of ``points.jsonl``; :meth:`from_summary`)."""
+        return json_safe({**self.summary, "final_state": self.final_state})
+
     def __repr__(self) -> str:
         def num(x: float | None) -> str:
             return "None" if x is None else f"{x:.4g}"
@@ -280,23 +284,6 @@ class RunResult:
             f"RunResult(robot={self.robot!r}, law={self.law!r}{duration}, status={self.status!r}, "
             f"alpha={num(self.alpha)}, beta={num(self.beta)}{series})"
         )
-
-    # ------------------------------------------------------------------ files
-    def save(self, out_dir: str | Path, extra: dict[str, Any] | None = None) -> Path:
-        """Write ``trajectory.npz`` (if kept) and ``summary.json`` into ``out_dir`` (atomically each).
-
-        Args:
-            out_dir: Folder (created).
-            extra: More entries for ``summary.json`` (e.g. the parameters of the run).
-        """
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        if self.trajectory is not None:
-            arrays: dict[str, Any] = self.trajectory.arrays()
-            atomic_write(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
-        text = json.dumps(json_safe({**self.summary, **(extra or {})}), indent=2, allow_nan=False)
-        atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
-        return out
 
     @classmethod
     def of_error(cls, status: str, error: SeaPinError, **common: Any) -> RunResult:
@@ -310,45 +297,6 @@ class RunResult:
         return cls(status=status, reason=f"{type(error).__name__}: {error}", metrics=None, limits=(),
                    phases=(), max_amplitude=None, sustain_amplitude=None, final_state=np.array([]),
                    error=error, **common)
-
-    @classmethod
-    def load(cls, out_dir: str | Path) -> RunResult:
-        """Read a result folder written by :meth:`save` (the summary's numbers and the time series).
-
-        The desired trajectory comes back with the signals ``trajectory.npz`` holds; the rest
-        of its fields are NaN.
-        """
-        out = Path(out_dir)
-        s = json.loads((out / "summary.json").read_text())
-        trajectory = None
-        if (out / "trajectory.npz").is_file():
-            with np.load(out / "trajectory.npz") as z:
-                a = {k: z[k] for k in z.files}
-            desired = None
-            if "q_d" in a:
-                nan = np.full_like(a["q"], np.nan)
-                T = len(a["t"])
-                desired = DesiredTrajectory(
-                    t=a["t"],
-                    q_d=a["q_d"],
-                    dq_d=a["dq_d"],
-                    ddq_d=a.get("ddq_d", nan),
-                    dddq_d=nan,
-                    tau_d=a.get("tau_d", nan),
-                    dtau_d=nan,
-                    theta_d=a["theta_d"],
-                    dtheta_d=a["dtheta_d"],
-                    ddtheta_d=a.get("ddtheta_d", nan),
-                    xi=a.get("xi", nan),
-                    dxi=nan,
-                    amplitude=a.get("amplitude", np.full(T, np.nan)),
-                    phase_index=a.get("phase_index", np.zeros(T)).astype(np.int64),
-                    phase_spans=[(str(p[0]), float(p[1]), float(p[2])) for p in s.get("phases", [])],
-                    lambda0=float(s["lambda0"]) if s.get("lambda0") is not None else float("nan"),
-                )
-            series = ("t", "q", "dq", "theta", "dtheta", "tau_m", "lambda1")
-            trajectory = Trajectory(**{k: a[k] for k in series}, desired=desired)
-        return cls.from_summary(s, trajectory)
 
     @classmethod
     def from_summary(cls, s: dict[str, Any], trajectory: Trajectory | None = None) -> RunResult:
@@ -432,17 +380,3 @@ SUMMARY_FIELDS = frozenset({f.name for f in fields(Metrics)}) | {
     "energy",
 }
 
-
-def json_safe(obj: Any) -> Any:
-    """Plain Python for JSON: arrays to lists, numpy scalars to floats, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        return json_safe(obj.item())
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj

@@ -19,17 +19,41 @@ else has a default (start at rest at q*, theta*; evaluate the whole run; no refe
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
+from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import Shaping, shape_robot
 from ..errors import SeaPinError
+
+
+class LawSettings(Protocol):
+    """What a law module's ``from_experiment(settings)`` reads of the experiment that names it.
+
+    :class:`sea_pin.studies.experiment.Experiment` provides it; the laws see only this
+    protocol (the experiment lives in a higher layer).
+    """
+
+    @property
+    def law_options(self) -> Mapping[str, Any]:
+        """The law's own options (the experiment file's ``[law_options]`` table)."""
+
+    @property
+    def mode(self) -> int:
+        """The intrinsic mode that sets lambda0 (0 = the first)."""
+
+    @property
+    def feedforward(self) -> str:
+        """How the controller applies its feed-forward (:data:`sea_pin.laws.pd.FEEDFORWARD_MODES`)."""
+
+    def resolved_schedule(self) -> DampingSchedule:
+        """The damping schedule (the robot's default when the experiment gives none)."""
 
 
 class PlantState(NamedTuple):

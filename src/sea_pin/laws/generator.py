@@ -11,7 +11,8 @@ Because K_d = lambda0 M (eq. 8) and D_d = 2 Q^-T diag(xi_i sqrt(lambda0)) Q^-1 (
 is :math:`\ddot q_d = -2\sqrt{\lambda_0}\,Q\,\mathrm{diag}(\xi)\,Q^T M\,\dot q_d - \lambda_0 (q_d - q^*)`
 (:func:`per_mode_acceleration`); with equal xi it is n identical linear oscillators,
 :math:`\ddot e = -2\xi\sqrt{\lambda_0}\,\dot e - \lambda_0 e` with e = q_d - q* (eq. 21,
-:func:`acceleration`), whose derivatives are :func:`jerk` and :func:`snap`.
+:func:`~sea_pin.dynamics.oscillator.acceleration`), whose derivatives are
+:func:`~sea_pin.dynamics.oscillator.jerk` and :func:`~sea_pin.dynamics.oscillator.snap`.
 
 :class:`LinkGenerator` integrates it with fixed-step RK4 (m substeps per controller sample)
 for a batch of systems, a chunk of samples at a time, together with the damping schedule
@@ -28,54 +29,17 @@ from typing import Any, NamedTuple, no_type_check
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
 
 from .._jit import jit
 from .._validation import FloatArray, as_vector
 from ..dynamics.model import SeaRobot
+from ..dynamics.oscillator import acceleration, jerk, snap
 from ..dynamics.plant import DIVERGENCE_BOUND
 from ..dynamics.rk4 import STAGE_TIMES, rk4_step
 from ..dynamics.schedule import DampingSchedule, ScheduleState, envelope_amplitude
 from ..dynamics.shaping import Shaping, intrinsic_modes
 from ..errors import ConfigurationError, GeneratorDivergenceError, ParameterError, SeaPinError
 from .base import Systems
-
-
-# ----------------------------------------------------------------------------- eq. 16
-def acceleration(e: ArrayLike, de: ArrayLike, xi: ArrayLike, omega0: ArrayLike, lambda0: ArrayLike) -> Any:
-    """Desired acceleration with equal xi, e'' = -2 xi w0 e' - lambda0 e [rad/s^2] (eq. 16, 21).
-
-    Any broadcastable shapes; also coefficient matrices (the formula is linear in (e, de)).
-
-    Args:
-        e: q_d - q* [rad].
-        de: dq_d [rad/s].
-        xi: Damping ratio.
-        omega0: sqrt(lambda0) [rad/s].
-        lambda0: One-mode eigenvalue [1/s^2].
-    """
-    return -2.0 * xi * omega0 * de - lambda0 * e  # type: ignore[operator]
-
-
-def jerk(
-    de: FloatArray, dde: FloatArray, xi: FloatArray, dxi: FloatArray, omega0: ArrayLike, lambda0: ArrayLike
-) -> FloatArray:
-    """Third derivative of q_d with equal xi [rad/s^3]: d/dt of :func:`acceleration`."""
-    return -2.0 * omega0 * (dxi * de + xi * dde) - lambda0 * de  # type: ignore[operator]
-
-
-def snap(
-    de: FloatArray,
-    dde: FloatArray,
-    ddde: FloatArray,
-    xi: FloatArray,
-    dxi: FloatArray,
-    ddxi: FloatArray,
-    omega0: ArrayLike,
-    lambda0: ArrayLike,
-) -> FloatArray:
-    """Fourth derivative of q_d with equal xi [rad/s^4]: d/dt of :func:`jerk`."""
-    return -2.0 * omega0 * (ddxi * de + 2.0 * dxi * dde + xi * ddde) - lambda0 * dde  # type: ignore[operator]
 
 
 def _modal(robot: SeaRobot, K_eff: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -58,14 +58,13 @@ from .._validation import FloatArray, frozen, reject_unknown
 from ..dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, NnmSettings, brake_orbit, nnm_family
 from ..dynamics.rk4 import STAGE_TIMES
 from ..errors import ConfigurationError, ParameterError, SeaPinError
-from .base import Systems
+from .base import LawSettings, Systems
 from .generator import LinkChunk
 from .paper import evaluation_window
 from .tracking import DesiredTrajectory, FilteredTracking
 
 if TYPE_CHECKING:
     from ..dynamics.model import SeaRobot
-    from ..studies.experiment import Experiment
 
 #: Continuation settings of the law's families: the default accuracy, twice the default largest
 #: step. The chart needs a few orbits, not a finely resolved curve. Measured on paper-sim at
@@ -828,7 +827,7 @@ class NnmLaw(FilteredTracking):
 
 
 # ----------------------------------------------------------------------------- experiments
-def from_experiment(experiment: Experiment) -> NnmLaw:
+def from_experiment(experiment: LawSettings) -> NnmLaw:
     """The NNM law of an experiment (``law = "nnm"``).
 
     The target is ``law_options.amplitude`` [rad] or ``law_options.energy`` [J] if given, else

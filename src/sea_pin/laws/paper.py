@@ -13,9 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import FloatArray
-from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule, Phase
-from ..dynamics.shaping import Shaping, shape_robot
 from ..errors import ConfigurationError, SeaPinError
 from .base import Systems
 from .generator import LinkChunk, LinkGenerator, Seed
@@ -208,72 +206,3 @@ class PaperLaw(FilteredTracking):
         super().load_state_dict(state)
         self.generator.load_state_dict(state["generator"])
 
-
-def desired_trajectory(
-    robot: SeaRobot,
-    schedule: DampingSchedule,
-    seed: Seed,
-    duration: float,
-    *,
-    shaping: Shaping | None = None,
-    dt: float | None = None,
-    feedforward: str = "continuous",
-    plain: bool = False,
-) -> DesiredTrajectory:
-    """The paper law's desired trajectory alone (generator and motor filter, no plant).
-
-    Args:
-        robot: The robot (its parameters are the law's model).
-        schedule: Damping schedule.
-        seed: Initial velocity seed.
-        duration: Run length [s].
-        shaping: Eigenmode shaping (default ``shape_robot(robot)``).
-        dt: Sample period [s] (default the robot's controller period).
-        feedforward: As :class:`PaperLaw`.
-        plain: As :class:`PaperLaw`.
-    """
-    from ..engine.backend import Backend
-    from ..engine.budget import samples
-
-    dt = robot.params.dt if dt is None else float(dt)
-    steps = samples(duration, dt)
-    shaping = shaping or shape_robot(robot)
-    systems = Systems(
-        robots=(robot,),
-        models=(robot,),
-        shapings=(shaping,),
-        dt=dt,
-        substeps=1,
-        steps=steps,
-        backend=Backend([robot.model]),
-        setup_errors={},
-        keep=True,
-    )
-    law = PaperLaw(schedule, seed, feedforward, plain)
-    law.start(systems)
-    law.prepare(0, steps + 1)
-    if law.failures:
-        raise next(iter(law.failures.values()))
-    return law.desired_trajectory(0)
-
-
-class TrajectoryGenerator:
-    """The paper's desired trajectory for one robot and schedule (eq. 16-18), without a plant.
-
-    Args:
-        robot: The SEA robot.
-        shaping: Eigenmode shaping (lambda0, K_eff) at q*.
-        schedule: Damping schedule.
-        seed: Initial velocity seed.
-    """
-
-    def __init__(
-        self, robot: SeaRobot, shaping: Shaping, schedule: DampingSchedule, seed: Seed | None = None
-    ) -> None:
-        self.robot, self.shaping, self.schedule, self.seed = robot, shaping, schedule, seed or Seed()
-
-    def run(self, duration: float, dt: float, *, plain: bool = False) -> DesiredTrajectory:
-        """The desired trajectory at the T = round(duration/dt) + 1 sample times (``plain``: see PaperLaw)."""
-        return desired_trajectory(
-            self.robot, self.schedule, self.seed, duration, shaping=self.shaping, dt=dt, plain=plain
-        )

@@ -61,7 +61,7 @@ decays through the damping).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -70,11 +70,8 @@ from .._validation import FloatArray, as_vector, did_you_mean
 from ..dynamics.schedule import smoothstep5
 from ..dynamics.shaping import Shaping
 from ..errors import ConfigurationError, ParameterError
-from .base import Controller, PlantState, Systems
+from .base import Controller, LawSettings, PlantState, Systems
 from .pd import pd_feedback
-
-if TYPE_CHECKING:
-    from ..studies.experiment import Experiment
 
 #: Default threshold tau_th as a fraction of the spring torque k_w s* at the target's modal
 #: amplitude s* = A* / ||w||_inf.
@@ -555,7 +552,7 @@ def _positive(value: Any, name: str, unit: str, zero: bool = False) -> float:
     return x
 
 
-def from_experiment(experiment: Experiment) -> ThresholdLaw:
+def from_experiment(experiment: LawSettings) -> ThresholdLaw:
     """The threshold law of an experiment.
 
     The target amplitude is ``law_options.amplitude``, else the ``until_amplitude`` of the

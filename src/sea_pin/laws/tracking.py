@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import FloatArray
-from ..engine.budget import check_work
+from ..budget import check_work
 from ..errors import ConfigurationError
 from .base import Command, Controller, PlantState, Reference, Systems
 from .generator import LinkChunk

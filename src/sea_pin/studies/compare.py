@@ -31,22 +31,20 @@ of the same energy.
 
 from __future__ import annotations
 
-import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_output_dir, atomic_write_text
+from .._io import json_safe
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import shape_robot
 from ..engine.loop import auto_substeps, simulate
 from ..engine.metrics import stiffness_embodiment
-from ..engine.results import RunResult, json_safe
+from ..engine.results import RunResult
 from ..errors import ConfigurationError, SeaPinError
 from ..laws.generator import Seed
 from ..laws.threshold import REACH_TOLERANCE, mode_direction, period_amplitude, turning_points
@@ -284,87 +282,28 @@ class Comparison:
             "substeps": self.substeps, "sustain_periods": self.sustain_periods, "lambda0": lam,
             "period": 2.0 * np.pi / np.sqrt(lam) if np.isfinite(lam) else None,
             "plant_error": None if self.plant_error is None else self.plant_error.to_dict(),
+            "experiment": {k: v for k, v in Experiment(robot=self.robot).to_dict().items()
+                           if k in ("robot", "sea")},  # the robot, for from_dict
             "draws": len(self.draw_errors), "draw_errors": list(self.draw_errors),
             "reach_tolerance": REACH_TOLERANCE, "bound_factor": BOUND_FACTOR, "laws": laws})
 
-    def report(self, figures: Sequence[str] = ()) -> str:
-        """``report.md``: the nominal table, the model-error table (with draws) and the figures."""
-        rate = self.robot.params.rate_hz
-        lines = [
-            f"# Excitation laws on {self.robot.name}", "",
-            f"Target amplitude {self.amplitude:g} rad (the largest joint excursion from q* at the turning "
-            f"points), {self.duration:g} s runs, {self.substeps} RK4 substeps per 1/{rate:g} s sample, "
-            f"sustain {self.sustain_periods:g} periods. Energy per period 2π/√λ0 over the evaluation "
-            "window; rigid: the same link motion on the rigid robot (RNEA + B q̈); β along the measured "
-            "link motion.", "",
-            "| law | status | time to target [s] | amplitude error | cycle-to-cycle change | α | β "
-            "| positive work / cycle, elastic [J] | rigid [J] | copper loss / cycle, elastic [J] "
-            "| rigid [J] | peak torque, elastic [Nm] | rigid [Nm] |",
-            "|" + "---|" * 13]
-        for name, lr in self.runs.items():
-            m = lr.nominal
-            e = m["energy"] or {"elastic": {}, "rigid": {}}
-            el, ri = e["elastic"], e["rigid"]
-            cells = [name, m["status"], _fmt(m["time_to_target"], ".3g"), _fmt(m["amplitude_error"], "+.3%"),
-                     _fmt(m["amplitude_change"], ".1e"), _fmt(m["alpha"], ".3f"),
-                     _fmt(m["beta_measured"], ".3f"),
-                     _fmt(el.get("positive_work_per_cycle")), _fmt(ri.get("positive_work_per_cycle")),
-                     _fmt(el.get("copper_loss_per_cycle")), _fmt(ri.get("copper_loss_per_cycle")),
-                     _fmt(el.get("peak_torque"), ".3g"), _fmt(ri.get("peak_torque"), ".3g")]
-            lines.append("| " + " | ".join(cells) + " |")
-        for name, lr in self.runs.items():
-            if lr.nominal["status"] not in ("ok", "limit"):
-                lines += ["", f"{name}: {lr.nominal['reason']}"]
-        if self.plant_error is not None:
-            n = len(self.draw_errors)
-            lines += ["", f"## Model error: {self.plant_error}", "",
-                      "The law uses the nominal model; mean ± std [min, max] over the draws.", "",
-                      "| law | bounded | reached the window | amplitude error | α "
-                      "| positive work / cycle, elastic [J] |", "|---|---|---|---|---|---|"]
-            for name, lr in self.runs.items():
-                s = lr.spread()
-                work = s["energy"]["elastic.positive_work_per_cycle"]
-                cells = [name, f"{s['bounded']}/{n}", f"{s['ok']}/{n}", _spread(s["amplitude_error"], "+.3%"),
-                         _spread(s["alpha"], ".3f"), _spread(work, ".4g")]
-                lines.append("| " + " | ".join(cells) + " |")
-        if self.nnm:
-            lines += ["", "## Distance from the nonlinear normal mode of the same energy", "",
-                      "| law | energy [J] | period error | distance / amplitude |", "|---|---|---|---|"]
-            for name, d in self.nnm.items():
-                if "error" in d:
-                    lines.append(f"| {name} | {d['error']} | – | – |")
-                else:
-                    lines.append(f"| {name} | {d['energy']:.4g} | {d['period_error']:+.2e} "
-                                 f"| {d['distance']:.2e} |")
-        for fig in figures:
-            lines += ["", f"![{fig}]({fig})"]
-        return "\n".join(lines) + "\n"
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], results: Mapping[str, Sequence[RunResult]]) -> Comparison:
+        """Rebuild a comparison from :meth:`to_dict` and every run's record (nominal first, per law).
 
-    def write(self, folder: str | Path) -> list[Path]:
-        """Write ``compare.json``, ``report.md`` and the figures into an existing ``folder``."""
-        from ..views.compare import save_comparison_figures
-
-        out = Path(folder)
-        names = save_comparison_figures(self, out)
-        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
-        return [atomic_write_text(out / "compare.json", text + "\n"),
-                atomic_write_text(out / "report.md", self.report(names)), *(out / n for n in names)]
-
-    def save(self, out_dir: str | Path, *, replace: bool = False) -> Path:
-        """:meth:`write` into a new folder ``out_dir``, atomically as a whole."""
-        with atomic_output_dir(out_dir, replace=replace) as tmp:
-            self.write(tmp)
-        return Path(out_dir)
-
-
-def _fmt(x: Any, spec: str = ".4g") -> str:
-    return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else format(x, spec)
-
-
-def _spread(st: dict[str, float] | None, spec: str) -> str:
-    if st is None:
-        return "–"
-    return f"{st['mean']:{spec}} ± {st['std']:{spec.lstrip('+')}} [{st['min']:{spec}}, {st['max']:{spec}}]"
+        The robot comes back from the recorded ``experiment`` (its reference and SEA parameters).
+        """
+        robot = Experiment.from_mapping(data["experiment"]).load_robot()
+        runs = {}
+        for name, entry in data["laws"].items():
+            measures = (entry["nominal"], *entry.get("draws", ()))
+            runs[name] = LawRuns(name, tuple(results[name]), tuple(measures))
+        plant_error = None if data["plant_error"] is None else PlantError.from_mapping(data["plant_error"])
+        return cls(robot=robot, amplitude=float(data["target_amplitude"]), runs=runs, plant_error=plant_error,
+                   draw_errors=tuple(data["draw_errors"]), duration=float(data["duration"]),
+                   substeps=int(data["substeps"]), sustain_periods=float(data["sustain_periods"]),
+                   nnm={name: entry["nnm_distance"] for name, entry in data["laws"].items()
+                        if "nnm_distance" in entry})
 
 
 def compare_laws(robot: str | SeaRobot, laws: Sequence[str] = ("paper", "threshold"), *,

@@ -37,10 +37,10 @@ import scipy.optimize
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_vector, frozen
+from ..budget import check_work, samples
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule, Phase
 from ..dynamics.shaping import intrinsic_modes, shape_robot
-from ..engine.budget import check_work, samples
 from ..engine.loop import auto_substeps
 from ..errors import ConfigurationError, DivergenceError, ParameterError, RobotModelError
 from ..laws.generator import Seed
@@ -285,6 +285,19 @@ class DesignResult:
             ],
         }
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DesignResult:
+        """Rebuild from :meth:`to_dict` (an undefined alpha or beta, ``None``, comes back as NaN)."""
+        def num(x: float | None) -> float:
+            return math.nan if x is None else float(x)
+
+        history = tuple(Evaluation(tuple(float(k) for k in e["stiffness"]), num(e["alpha"]), num(e["beta"]),
+                                   str(e["status"]), str(e["stage"])) for e in data["history"])
+        return cls(stiffness=frozen(np.array(data["stiffness"], float)), alpha=num(data["alpha"]),
+                   beta=num(data["beta"]), n_evaluations=int(data["n_evaluations"]), history=history,
+                   grid_best_alpha=num(data["grid_best_alpha"]),
+                   bounds=frozen(np.array(data["bounds"], float)))
+
 
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
@@ -383,7 +396,7 @@ def optimise_stiffness(
     Raises:
         ParameterError: Bad bounds, grid or budget.
         ConfigurationError: If no grid run is admissible, or ``budget`` runs of the
-            experiment exceed the work limit (:func:`~sea_pin.engine.budget.check_work`).
+            experiment exceed the work limit (:func:`~sea_pin.budget.check_work`).
     """
     base = robot if robot is not None else experiment.load_robot()
     n = base.n

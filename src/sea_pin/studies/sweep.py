@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
-import io
 import json
 import multiprocessing.managers
 import os
@@ -25,7 +24,6 @@ import queue
 import sys
 import threading
 import time
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,14 +32,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._io import atomic_write, atomic_write_text
+from .._io import atomic_write, atomic_write_text, json_safe
 from .._optional import import_optional
 from .._validation import FloatArray
+from ..budget import check_work, limits, samples
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
-from ..engine.budget import check_work, limits, samples
 from ..engine.loop import Checkpoint, Engine, auto_substeps, make_systems
-from ..engine.results import RunResult, json_safe
+from ..engine.results import RunResult
 from ..errors import ConfigurationError, ParameterError, SeaPinError
 from ..laws.motor_filter import filter_substeps
 from .experiment import Experiment
@@ -477,54 +475,6 @@ class SweepResult:
             columns[key] = self.array(key).ravel()
         return pd.DataFrame(columns)
 
-    def save(self, out_dir: str | Path) -> Path:
-        """Write ``sweep.npz``, ``points.jsonl``, ``summary.json``, ``alpha.png`` and ``beta.png``."""
-        from ..views.plotting import heat_map, save_figure
-
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        save_npz(out / "sweep.npz", self.arrays())
-        lines = "".join(
-            json.dumps(json_safe({**p.summary, "final_state": p.final_state}), allow_nan=False) + "\n"
-            for p in self.points
-        )
-        atomic_write(out / "points.jsonl", lambda f: f.write(lines.encode()))
-        text = json.dumps(self.summary(), indent=2, allow_nan=False)
-        atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
-        try:
-            best = self.argmax()
-            mark: tuple[float, float] | None = (best["k1"], best["k2"])
-        except ConfigurationError:
-            mark = None
-        for key, label in (
-            ("alpha", "motion embodiment alpha (eq. 24)"),
-            ("beta", "stiffness embodiment beta (eq. 23)"),
-        ):
-            fig = heat_map(
-                self.k1, self.k2, np.where(self.valid, self.array(key), np.nan), label=label, mark=mark
-            )
-            save_figure(fig, out / f"{key}.png")
-        return out
-
-    @classmethod
-    def load(cls, out_dir: str | Path) -> SweepResult:
-        """Read a sweep saved by :meth:`save` (the points from ``points.jsonl``)."""
-        out = Path(out_dir)
-        with np.load(out / "sweep.npz") as z:
-            k1, k2, joints = z["k1"], z["k2"], tuple(int(x) for x in z["joints"])
-        summary = json.loads((out / "summary.json").read_text())
-        points = [
-            RunResult.from_summary(json.loads(line))
-            for line in (out / "points.jsonl").read_text().splitlines()
-        ]
-        return cls(
-            k1=k1,
-            k2=k2,
-            points=tuple(points),
-            joints=joints,  # type: ignore[arg-type]
-            experiment=summary.get("experiment", {}),
-        )
-
     def __repr__(self) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in self.summary()["status_counts"].items() if v)
         robot = self.points[0].robot if self.points else "?"
@@ -539,21 +489,6 @@ class SweepResult:
             f"SweepResult(robot={robot!r}, {self.shape[0]} x {self.shape[1]} points over joints "
             f"{list(self.joints)}{length}, status {counts}{best})"
         )
-
-
-def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write arrays as a compressed ``.npz`` whose bytes depend only on the arrays (fixed timestamps)."""
-
-    def write(fh: Any) -> None:
-        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            for key, value in arrays.items():
-                buf = io.BytesIO()
-                np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
-                info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                zf.writestr(info, buf.getvalue())
-
-    atomic_write(path, write)
 
 
 # ------------------------------------------------------------------------ points on disk
@@ -685,7 +620,7 @@ def run_sweep(
         checkpoint_every: Least time between two checkpoints of a shard [s] (with ``out_dir``).
 
     Returns:
-        The :class:`SweepResult` (not saved; call :meth:`SweepResult.save`).
+        The :class:`SweepResult` (not saved: :func:`sea_pin.io.save_sweep` writes it).
 
     Raises:
         ConfigurationError: Timed excitation, a grid beyond the work limit, or an ``out_dir``
@@ -732,10 +667,7 @@ def run_sweep(
         for p, rec in zip(sh, recs, strict=True):
             if points_dir is not None:
                 i, j = grid[p]
-                text = json.dumps(
-                    json_safe({"i": i, "j": j, **rec.summary, "final_state": rec.final_state}),
-                    allow_nan=False,
-                )
+                text = json.dumps({"i": i, "j": j, **rec.record()}, allow_nan=False)
                 atomic_write_text(_point_path(points_dir, i, j), text)
             results[p] = rec if keep_trajectories else rec.without_trajectory()
         stem = checkpoint(sh)

@@ -1,22 +1,28 @@
-"""Figures of a law comparison (:mod:`sea_pin.studies.compare`).
+"""Figures and the report of a law comparison (:mod:`sea_pin.studies.compare`).
 
-Each function returns a :class:`matplotlib.figure.Figure` built without ``pyplot`` (no display,
-no backend change); :func:`save_comparison_figures` writes them as PNG.
+Each figure function returns a :class:`matplotlib.figure.Figure` built without ``pyplot`` (no
+display, no backend change); :func:`save_comparison_figures` writes them as PNG,
+:func:`comparison_report` is the Markdown report and :func:`write_comparison` writes the whole
+``sea-pin compare`` output (the data through :func:`sea_pin.io.save_comparison`, the report
+and the figures).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .._io import atomic_write_text
+from ..dynamics.shaping import shape_robot
+from ..io import save_comparison
+from ..laws.threshold import mode_direction
+from ..studies.compare import Comparison, period_amplitudes
 from .plotting import save_figure
-
-if TYPE_CHECKING:
-    from ..studies.compare import Comparison
 
 #: Files written by :func:`save_comparison_figures` (the spread only with draws).
 FIGURES = ("amplitude.png", "energy.png", "spread.png")
@@ -37,10 +43,6 @@ def amplitude_envelopes(comparison: Comparison) -> Figure:
     Returns:
         Figure with one row of axes: period amplitude [rad] against time [s].
     """
-    from ..dynamics.shaping import shape_robot
-    from ..laws.threshold import mode_direction
-    from ..studies.compare import period_amplitudes
-
     c = comparison
     w = mode_direction(shape_robot(c.robot))
     laws = c.laws
@@ -137,3 +139,85 @@ def save_comparison_figures(comparison: Comparison, folder: str | Path) -> list[
     for name, make in figures:
         save_figure(make(comparison), out / name)
     return [name for name, _ in figures]
+
+
+# --------------------------------------------------------------------------- the report
+def comparison_report(comparison: Comparison, figures: Sequence[str] = ()) -> str:
+    """``report.md``: the nominal table, the model-error table (draws), NNM distances, the figures."""
+    c = comparison
+    rate = c.robot.params.rate_hz
+    lines = [
+        f"# Excitation laws on {c.robot.name}", "",
+        f"Target amplitude {c.amplitude:g} rad (the largest joint excursion from q* at the turning "
+        f"points), {c.duration:g} s runs, {c.substeps} RK4 substeps per 1/{rate:g} s sample, "
+        f"sustain {c.sustain_periods:g} periods. Energy per period 2π/√λ0 over the evaluation "
+        "window; rigid: the same link motion on the rigid robot (RNEA + B q̈); β along the measured "
+        "link motion.", "",
+        "| law | status | time to target [s] | amplitude error | cycle-to-cycle change | α | β "
+        "| positive work / cycle, elastic [J] | rigid [J] | copper loss / cycle, elastic [J] "
+        "| rigid [J] | peak torque, elastic [Nm] | rigid [Nm] |",
+        "|" + "---|" * 13]
+    for name, lr in c.runs.items():
+        m = lr.nominal
+        e = m["energy"] or {"elastic": {}, "rigid": {}}
+        el, ri = e["elastic"], e["rigid"]
+        cells = [name, m["status"], _fmt(m["time_to_target"], ".3g"), _fmt(m["amplitude_error"], "+.3%"),
+                 _fmt(m["amplitude_change"], ".1e"), _fmt(m["alpha"], ".3f"),
+                 _fmt(m["beta_measured"], ".3f"),
+                 _fmt(el.get("positive_work_per_cycle")), _fmt(ri.get("positive_work_per_cycle")),
+                 _fmt(el.get("copper_loss_per_cycle")), _fmt(ri.get("copper_loss_per_cycle")),
+                 _fmt(el.get("peak_torque"), ".3g"), _fmt(ri.get("peak_torque"), ".3g")]
+        lines.append("| " + " | ".join(cells) + " |")
+    for name, lr in c.runs.items():
+        if lr.nominal["status"] not in ("ok", "limit"):
+            lines += ["", f"{name}: {lr.nominal['reason']}"]
+    if c.plant_error is not None:
+        n = len(c.draw_errors)
+        lines += ["", f"## Model error: {c.plant_error}", "",
+                  "The law uses the nominal model; mean ± std [min, max] over the draws.", "",
+                  "| law | bounded | reached the window | amplitude error | α "
+                  "| positive work / cycle, elastic [J] |", "|---|---|---|---|---|---|"]
+        for name, lr in c.runs.items():
+            s = lr.spread()
+            work = s["energy"]["elastic.positive_work_per_cycle"]
+            cells = [name, f"{s['bounded']}/{n}", f"{s['ok']}/{n}", _spread(s["amplitude_error"], "+.3%"),
+                     _spread(s["alpha"], ".3f"), _spread(work, ".4g")]
+            lines.append("| " + " | ".join(cells) + " |")
+    if c.nnm:
+        lines += ["", "## Distance from the nonlinear normal mode of the same energy", "",
+                  "| law | energy [J] | period error | distance / amplitude |", "|---|---|---|---|"]
+        for name, d in c.nnm.items():
+            if "error" in d:
+                lines.append(f"| {name} | {d['error']} | – | – |")
+            else:
+                lines.append(f"| {name} | {d['energy']:.4g} | {d['period_error']:+.2e} "
+                             f"| {d['distance']:.2e} |")
+    for fig in figures:
+        lines += ["", f"![{fig}]({fig})"]
+    return "\n".join(lines) + "\n"
+
+def _fmt(x: Any, spec: str = ".4g") -> str:
+    return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else format(x, spec)
+
+
+def _spread(st: dict[str, float] | None, spec: str) -> str:
+    if st is None:
+        return "–"
+    return f"{st['mean']:{spec}} ± {st['std']:{spec.lstrip('+')}} [{st['min']:{spec}}, {st['max']:{spec}}]"
+
+
+def write_comparison(comparison: Comparison, folder: str | Path) -> list[Path]:
+    """Write a comparison's data (:func:`sea_pin.io.save_comparison`), ``report.md`` and figures.
+
+    Args:
+        comparison: The result of :func:`~sea_pin.studies.compare.compare_laws`.
+        folder: An existing folder (the CLI gives the temporary one of its atomic output).
+
+    Returns:
+        The files written.
+    """
+    out = Path(folder)
+    data = save_comparison(comparison, out)
+    names = save_comparison_figures(comparison, out)
+    report = atomic_write_text(out / "report.md", comparison_report(comparison, names))
+    return [*data, report, *(out / n for n in names)]

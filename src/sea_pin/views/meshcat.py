@@ -57,6 +57,7 @@ from ..errors import (
     RobotFileError,
     RobotModelError,
 )
+from ..io import load_run
 from ..studies.experiment import Experiment, run_experiment
 
 __all__ = [
@@ -879,8 +880,8 @@ def _load(target: RunResult | str | Path,
             if not (path / "trajectory.npz").is_file() or not (path / "summary.json").is_file():
                 raise RobotFileError(
                     f"'{path}' is not a result folder: it needs trajectory.npz and summary.json "
-                    "(written by 'sea-pin simulate' / RunResult.save)")
-            result = RunResult.load(path)
+                    "(written by 'sea-pin simulate' / sea_pin.io.save_run)")
+            result = load_run(path)
             experiment = result.summary.get("parameters", {}).get("experiment")
         elif path.suffix == ".toml":
             exp = Experiment.from_toml(path)

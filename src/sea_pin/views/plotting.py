@@ -23,6 +23,7 @@ from ..errors import ConfigurationError, DimensionError
 
 if TYPE_CHECKING:
     from ..engine.results import RunResult
+    from ..studies.sweep import SweepResult
 
 #: Resolution of saved figures [dots per inch]: modest, the PNGs go into reports.
 DPI = 110
@@ -302,6 +303,30 @@ def sweep_maps(sweep: Any) -> Figure:
     heat_map(sweep.k1, sweep.k2, sweep.beta, label=r"stiffness embodiment $\beta$", mark=mark,
              ax=axes[0, 1])
     return fig
+
+
+def save_sweep_maps(sweep: SweepResult, folder: str | Path) -> list[Path]:
+    """Write ``alpha.png`` and ``beta.png``: one map each, invalid points blank, argmax of alpha marked.
+
+    Args:
+        sweep: The sweep.
+        folder: An existing folder (``sea-pin sweep --out``).
+
+    Returns:
+        The two files.
+    """
+    try:
+        best = sweep.argmax()
+        mark: tuple[float, float] | None = (best["k1"], best["k2"])
+    except ConfigurationError:
+        mark = None
+    out = []
+    labels = {"alpha": "motion embodiment alpha (eq. 24)", "beta": "stiffness embodiment beta (eq. 23)"}
+    for key, label in labels.items():
+        values = np.where(sweep.valid, sweep.array(key), np.nan)
+        fig = heat_map(sweep.k1, sweep.k2, values, label=label, mark=mark)
+        out.append(save_figure(fig, Path(folder) / f"{key}.png"))
+    return out
 
 
 def alpha_vs_variation(

@@ -8,16 +8,15 @@ with the paper's (:func:`write_report`).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write
-from ..engine.results import json_safe
+from .._io import atomic_write_text, write_json
 from ..errors import SeaPinError
-from .reproduce import (
+from ..io import save_sweep
+from ..studies.reproduce import (
     AMPLITUDES,
     COINCIDENCE_TOL,
     NNM_ORBITS,
@@ -33,6 +32,8 @@ from .reproduce import (
     simulation_study,
     sweep_study,
 )
+from . import plotting
+from .nnm import law_comparison_figure
 
 
 # ------------------------------------------------------------------------ report
@@ -318,9 +319,7 @@ def write_report(out: Path, numbers: dict[str, Any], runtime_s: float | None = N
     if problems:
         lines += ["", "## Problems", ""] + [f"* {p}" for p in problems]
     text = "\n".join(lines) + "\n"
-    path = out / "report.md"
-    atomic_write(path, lambda f: f.write(text.encode()))
-    return path
+    return atomic_write_text(out / "report.md", text)
 
 
 def _both(row: dict[str, Any], key: str, spec: str) -> str:
@@ -506,9 +505,6 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
         The numbers written to ``reproduce.json`` (``problems`` lists failures of optional
         parts such as the animation).
     """
-    from ..views import plotting
-    from ..views.nnm import law_comparison_figure
-
     start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -523,7 +519,8 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
     t0 = start
     say(f"Fig. 4-5: {grid} x {grid} stiffness sweep on paper-sim")
     sweep, sw = sweep_study(grid)
-    sweep.save(out / "sweep")
+    save_sweep(sweep, out / "sweep")
+    plotting.save_sweep_maps(sweep, out / "sweep")
     plotting.save_figure(plotting.sweep_maps(sweep), out / "fig4_5_sweep.png")
     say(f"  argmax k = ({best_k(sw)}), alpha = {sw['argmax']['alpha']:.3f}, "
         f"Spearman = {sw['spearman_alpha_beta']:.3f}")
@@ -554,7 +551,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
     f7["animation"] = None
     f7["animation_error"] = None
     try:
-        from ..views.meshcat import export_result_html
+        from .meshcat import export_result_html  # meshcat is imported only when the page is made
 
         page = export_result_html(res7, robot7, out / "fig7_animation.html", fps=30)
         f7["animation"] = Path(page).name
@@ -581,8 +578,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
     numbers = {"quick": bool(quick), "paper": {k: list(v) if isinstance(v, tuple) else v
                                               for k, v in PAPER.items()},
                "sweep": sw, "fig6": f6, "fig7": f7, "nnm": nnm, "problems": problems}
-    text = json.dumps(json_safe(numbers), indent=2, allow_nan=False)
-    atomic_write(out / "reproduce.json", lambda f: f.write(text.encode()))
+    write_json(out / "reproduce.json", numbers)
     runtime = time.perf_counter() - start
     write_report(out, numbers, runtime)
     say(f"wrote {out / 'report.md'} and {out / 'reproduce.json'} in {runtime:.0f} s")

@@ -15,7 +15,7 @@ import math
 import os
 from typing import NamedTuple
 
-from ..errors import ConfigurationError, ParameterError
+from .errors import ConfigurationError, ParameterError
 
 #: Default largest number of RK4 system-steps (plant and generator) of one run or sweep:
 #: about an hour on one core of a 2020s laptop.
