@@ -30,8 +30,8 @@ from sea_pin.laws.nnm import (
     nnm_motion,
     ramp,
 )
-from sea_pin.studies import report
 from sea_pin.studies.reproduce import nnm_study, run_energy
+from sea_pin.views import report
 
 BEFORE = json.loads((Path(__file__).parent / "data" / "before_engine.json").read_text())
 

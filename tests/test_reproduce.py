@@ -19,8 +19,8 @@ import pytest
 from fixtures import TABLE1, planar_two_link_mass_matrix
 from sea_pin.cli import main
 from sea_pin.errors import ParameterError
-from sea_pin.studies import report
 from sea_pin.studies import reproduce as rp
+from sea_pin.views import report
 
 #: Values in report.md are printed with 4 significant decimals; compare at that precision.
 PRINT_RTOL = 1e-3
