@@ -7,7 +7,7 @@ and arrays and back, and this module writes and reads those. Every file is writt
 (a temporary sibling renamed into place, :mod:`sea_pin._io`: a reader never sees half a file,
 and a failure leaves the old file), in formats that cannot execute code: JSON, and ``.npz``
 archives of plain arrays read with ``allow_pickle=False``. For a folder that appears all at
-once or not at all, save into the temporary folder of :func:`sea_pin._io.atomic_output_dir`
+once or not at all, save into the temporary folder of ``sea_pin._io.atomic_output_dir``
 (as the ``sea-pin`` commands do).
 
 * :class:`~sea_pin.engine.results.RunResult`: ``summary.json`` and, if kept, ``trajectory.npz``
