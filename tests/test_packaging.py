@@ -354,8 +354,9 @@ def test_the_checker_catches_the_defects_of_issue_10():
     base = DECLARED.base - {"tomli-w", "u-msgpack-python", "tornado"}
     problems = check_source(collect_imports(ROOT / "src" / PACKAGE), Declared(base, DECLARED.extras))
     assert any("studies/experiment.py" in p and "'tomli_w' needs ['tomli-w']" in p for p in problems)
-    assert any("views/meshcat.py" in p and "'umsgpack' needs ['u-msgpack-python']" in p for p in problems)
-    assert any("views/meshcat.py" in p and "'tornado.web' needs ['tornado']" in p for p in problems)
+    assert any("views/meshcat/page.py" in p and "'umsgpack' needs ['u-msgpack-python']" in p
+               for p in problems)
+    assert any("views/meshcat/server.py" in p and "'tornado.web' needs ['tornado']" in p for p in problems)
 
 
 #: Library calls that load an optional package, and the extra that provides it.

@@ -51,7 +51,7 @@ FPS = 30.0
 SUSTAIN = DampingSchedule.excite_sustain_stop(amplitude=0.15, sustain_periods=100)
 
 
-meshcat = visualization.meshcat
+meshcat = visualization.viewer.meshcat  # the meshcat package, as the viewer imported it
 
 
 class RecordingWindow:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..views.meshcat import SeaViewer, _load
+from ..views.meshcat import SeaViewer, load_target
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``sea-pin view``; returns the exit code."""
-    result, robot = _load(args.target, args.robot)
+    result, robot = load_target(args.target, args.robot)
     if args.html:
         with SeaViewer(robot) as viewer:
             out = viewer.export_html(result, args.html, fps=args.fps, speed=args.speed)

@@ -1,29 +1,16 @@
-"""Meshcat views of a run: the links, a translucent "motor ghost" and the desired motion.
+"""The viewer: a run's links, a translucent "motor ghost" and the desired motion, live or recorded.
 
 The robot is drawn twice with Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer`:
 solid at the link positions q, and as a translucent ghost at the motor positions theta
 (both link side, SPEC §1), so the spring deflection theta - q is visible at a glance.
 The desired trajectory q_d is drawn as the path of the end effector (a meshcat line) and,
 optionally, as a faint third robot. Links can be coloured by their spring deflection
-relative to ``robot.params.deflection_limit``.
-
-A run is recorded into a :class:`meshcat.animation.Animation` and exported as ONE
-standalone HTML page (meshcat's ``static_html``) that plays in any browser with no
-server running; the page shows a legend of what is drawn and a bar with play/pause, a
-time slider and the run's time. Meshcat's own server (``meshcat.Visualizer()``) binds its web port on all
-interfaces; :func:`start_server` starts the same server bound to 127.0.0.1 only.
-
-This module is not imported by ``import sea_pin`` (meshcat is a heavy optional view).
+relative to ``robot.params.deflection_limit``. A run is recorded into a
+:class:`meshcat.animation.Animation` and exported as one standalone page (:mod:`.page`).
 """
 
 from __future__ import annotations
 
-import base64
-import html as html_lib
-import json
-import re
-import subprocess
-import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -39,40 +26,24 @@ with warnings.catch_warnings():
     import meshcat
     import meshcat.animation
     import meshcat.geometry as mg
-    import umsgpack
     from pinocchio.visualize import MeshcatVisualizer
     from pinocchio.visualize.meshcat_visualizer import (
         applyScalingOnHomegeneousTransform,
         loadMesh,
     )
 
-from .._validation import FloatArray
-from ..dynamics.model import SeaRobot
-from ..dynamics.robots import load_robot
-from ..engine.results import RunResult
-from ..errors import (
+from ..._validation import FloatArray
+from ...dynamics.model import SeaRobot
+from ...engine.results import RunResult
+from ...errors import (
     ConfigurationError,
     DimensionError,
     ParameterError,
     RobotFileError,
     RobotModelError,
 )
-from ..io import load_run
-from ..studies.experiment import Experiment, run_experiment
-
-__all__ = [
-    "DEFLECTION_COLOR",
-    "DESIRED_COLOR",
-    "GHOST_COLOR",
-    "STOP_TIMEOUT",
-    "SeaViewer",
-    "animation_duration",
-    "export_result_html",
-    "scene_commands",
-    "start_server",
-    "stop_server",
-    "view_result",
-]
+from .page import overlay, rgba, standalone
+from .server import start_server, stop_server
 
 #: Default RGBA of the motor ghost (translucent orange).
 GHOST_COLOR = (1.0, 0.5, 0.0, 0.4)
@@ -87,274 +58,6 @@ ROOT = "sea_pin"
 _VERTICAL_FOV_DEG = 75.0  # meshcat's default perspective camera
 _FILL = 1.15  # margin around the swept bounding box when framing the camera
 
-#: Seconds :func:`stop_server` waits for the server to exit after SIGTERM before killing it.
-STOP_TIMEOUT = 5.0
-
-# A meshcat server whose tornado web app listens on 127.0.0.1 only (meshcat 0.3.2's
-# ``app.listen(port)`` would bind every interface), and that exits with status 0 on SIGTERM
-# (Python's default would end it with -15, which reads like a crash).
-_LOOPBACK_SERVER = """
-import signal
-import sys
-signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(0))
-import tornado.web
-_listen = tornado.web.Application.listen
-def _loopback_listen(self, port, address="", **kwargs):
-    return _listen(self, port, address="127.0.0.1", **kwargs)
-tornado.web.Application.listen = _loopback_listen
-from meshcat.servers.zmqserver import main
-main()
-"""
-
-
-# ---------------------------------------------------------------------------- server
-def start_server(timeout: float = 20.0) -> meshcat.Visualizer:
-    """Start a meshcat server on 127.0.0.1 (zmq and web) and connect a visualizer to it.
-
-    Ports are meshcat's defaults (zmq 6000, web 7000) or the next free ones.
-    Close it with :func:`stop_server` (or :meth:`SeaViewer.close`).
-
-    Args:
-        timeout: Seconds to wait for the server to announce its URLs.
-
-    Raises:
-        ConfigurationError: The server did not start.
-    """
-    proc = subprocess.Popen(
-        [sys.executable, "-u", "-c", _LOOPBACK_SERVER],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    assert proc.stdout is not None
-    urls: dict[str, str] = {}
-    deadline = time.monotonic() + timeout
-    while len(urls) < 2:
-        line = proc.stdout.readline().decode("utf-8").strip()
-        key, _, value = line.partition("=")
-        if key in ("zmq_url", "web_url"):
-            urls[key] = value
-        if (not line and proc.poll() is not None) or time.monotonic() > deadline:
-            _kill(proc)
-            raise ConfigurationError(
-                f"the meshcat server did not start (exit code {proc.returncode}); run "
-                f"'{sys.executable} -m meshcat.servers.zmqserver' to see why"
-            )
-    # ViewerWindow.__init__ would open (and leak) a second socket to ask for the URL we know
-    window = meshcat.visualizer.ViewerWindow.__new__(meshcat.visualizer.ViewerWindow)
-    window.server_proc, window.zmq_url, window.web_url = proc, urls["zmq_url"], urls["web_url"]
-    window.connect_zmq()
-    return meshcat.Visualizer(window=window)
-
-
-def _kill(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.kill()
-    proc.wait()
-    if proc.stdout is not None:
-        proc.stdout.close()
-
-
-def stop_server(vis: meshcat.Visualizer) -> None:
-    """Close the visualizer's zmq socket and end the server process it started (if any).
-
-    The server is asked to stop (SIGTERM, after which it exits with status 0) and killed only
-    if it has not exited after :data:`STOP_TIMEOUT` seconds.
-    """
-    window = vis.window
-    socket = getattr(window, "zmq_socket", None)
-    if socket is not None and not socket.closed:
-        socket.close(linger=0)
-    proc = getattr(window, "server_proc", None)
-    if proc is not None:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=STOP_TIMEOUT)
-            except subprocess.TimeoutExpired:
-                pass
-        _kill(proc)
-        window.server_proc = None
-
-
-# --------------------------------------------------------------------- page content
-_FETCH = re.compile(
-    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
-    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
-    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
-)
-# The order in which the page replays the scene: objects before the properties that
-# recolour them (a property on a group only reaches children that already exist), and
-# the animation last (it binds to the objects it animates).
-_ORDER = {"set_object": 0, "set_property": 1, "set_transform": 2, "delete": 3, "set_animation": 4}
-
-_REPLAY = """
-(function () {
-  var commands = %s;
-  var errors = [];
-  for (var i = 0; i < commands.length; i++) {
-    var bin = atob(commands[i]);
-    var bytes = new Uint8Array(bin.length);
-    for (var j = 0; j < bin.length; j++) { bytes[j] = bin.charCodeAt(j); }
-    try { viewer.handle_command_bytearray(bytes); } catch (err) { errors.push(String(err)); }
-  }
-  var info = document.createElement("div");
-  info.id = "sea-pin-info";
-  info.style.display = "none";
-  info.dataset.commands = String(commands.length);
-  info.dataset.errors = JSON.stringify(errors);
-  info.dataset.animationDuration = String(viewer.animator.duration);
-  info.dataset.animationClips = String(viewer.animator.actions.length);
-  document.body.appendChild(info);
-})();
-"""
-
-
-# The page's own controls, always visible (meshcat's time slider hides in its closed control
-# panel): a legend of what is drawn, and a bar with play/pause, a time slider and a readout
-# of the run's time t = t0 + speed * (animation time). ``#sea-pin-info`` gets ``data-time``.
-# Both are grey but for the legend's small swatches, so that the robots stay the only large
-# coloured areas of a view (what a screenshot test looks for).
-_OVERLAY_STYLE = """
-<style>
-#sea-pin-legend {position: fixed; top: 8px; left: 8px; z-index: 10; padding: 4px 8px;
-  background: rgba(255, 255, 255, 0.85); border-radius: 4px; font: 12px sans-serif; color: #222;
-  pointer-events: none}
-.sea-pin-swatch {display: inline-block; width: 16px; height: 4px; margin-right: 6px;
-  vertical-align: middle}
-#sea-pin-timebar {position: fixed; left: 0; right: 0; bottom: 0; z-index: 10; display: flex;
-  align-items: center; gap: 8px; padding: 4px 8px; background: rgba(255, 255, 255, 0.85);
-  font: 12px sans-serif; color: #222}
-#sea-pin-time {flex: 1; min-width: 60px; accent-color: #555}
-#sea-pin-readout {font-family: monospace; white-space: pre}
-</style>
-"""
-
-_OVERLAY_BAR = (
-    '<div id="sea-pin-timebar"><button id="sea-pin-play" type="button">pause</button>'
-    '<input id="sea-pin-time" type="range" min="0" max="0" step="any" value="0" '
-    'aria-label="time"><span id="sea-pin-readout"></span></div>'
-)
-
-_OVERLAY = """
-(function () {
-  var cfg = %s;
-  var animator = viewer.animator;
-  document.body.insertAdjacentHTML("beforeend", cfg.html);
-  var slider = document.getElementById("sea-pin-time");
-  var readout = document.getElementById("sea-pin-readout");
-  var button = document.getElementById("sea-pin-play");
-  var info = document.getElementById("sea-pin-info");
-  slider.max = String(animator.duration);
-  slider.step = String(cfg.step);
-  function show() {
-    var t = cfg.t0 + cfg.speed * animator.time;
-    readout.textContent = "t = " + t.toFixed(3) + " s / " + cfg.t_end.toFixed(3) + " s";
-    slider.value = String(animator.time);
-    button.textContent = animator.playing ? "pause" : "play";
-    info.dataset.time = String(t);
-  }
-  slider.addEventListener("input", function () {
-    var time = Number(slider.value);
-    animator.pause();
-    animator.seek(time);
-    animator.display_progress(time);
-    show();
-  });
-  button.addEventListener("click", function () {
-    if (animator.playing) { animator.pause(); } else { animator.play(); }
-    show();
-  });
-  (function tick() { show(); requestAnimationFrame(tick); })();
-})();
-"""
-
-
-def _css(color: Sequence[float]) -> str:
-    r, g, b, a = _rgba(color, "color")
-    return f"rgba({round(255 * r)}, {round(255 * g)}, {round(255 * b)}, {a:g})"
-
-
-def _overlay(legend: Sequence[tuple[str, Sequence[float]]], t0: float, t_end: float, speed: float,
-             fps: float) -> str:
-    """The script that adds the legend and the time bar to a page (see ``_OVERLAY``).
-
-    Args:
-        legend: (label, RGBA) of every entry.
-        t0: First time of the motion [s].
-        t_end: Last time of the motion [s].
-        speed: Playback speed (run time per page time).
-        fps: Frames per second of the animation (one slider step per frame).
-    """
-    rows = "".join(f'<div><span class="sea-pin-swatch" style="background: {_css(color)}"></span>'
-                   f"{html_lib.escape(label)}</div>" for label, color in legend)
-    markup = f'{_OVERLAY_STYLE}<div id="sea-pin-legend">{rows}</div>{_OVERLAY_BAR}'
-    cfg = {"html": markup, "t0": float(t0), "t_end": float(t_end), "speed": float(speed), "step": 1.0 / fps}
-    return _OVERLAY % json.dumps(cfg)
-
-
-def scene_commands(html: str) -> list[dict[str, Any]]:
-    """Decode the meshcat commands embedded in a page, in replay order.
-
-    Reads pages written by :meth:`SeaViewer.export_html` or by meshcat's ``static_html``.
-
-    Returns:
-        One dict per command (``type``, ``path`` and the command's payload).
-    """
-    blobs = [m.group(1) for m in _FETCH.finditer(html)]
-    if not blobs:
-        match = re.search(r"var commands = (\[.*?\]);", html, re.S)
-        blobs = json.loads(match.group(1)) if match else []
-    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
-
-
-def animation_duration(html: str) -> float:
-    """Duration [s] of the animation embedded in a page.
-
-    The last key frame over the clip's fps, as three.js's ``AnimationClip.parse`` computes it.
-
-    Raises:
-        ConfigurationError: The page holds no animation.
-    """
-    anims = [c for c in scene_commands(html) if c["type"] == "set_animation"]
-    if not anims:
-        raise ConfigurationError("the page holds no meshcat animation; export it with export_html")
-    return max(key["time"] / clip["clip"]["fps"]
-               for clip in anims[-1]["animations"]
-               for track in clip["clip"]["tracks"]
-               for key in track["keys"][-1:])
-
-
-def _standalone(html: str, overlay: str = "") -> str:
-    """Replace meshcat's asynchronous ``fetch`` replay by an ordered synchronous one.
-
-    Args:
-        html: meshcat's static page.
-        overlay: Script run after the replay (the legend and time bar of :func:`_overlay`).
-    """
-    blobs = [m.group(1) for m in _FETCH.finditer(html)]
-    if not blobs:
-        raise ConfigurationError(
-            "meshcat's static page has an unexpected layout (meshcat 0.3.2 is required)"
-        )
-    types = [umsgpack.unpackb(base64.b64decode(b))["type"] for b in blobs]
-    order = sorted(range(len(blobs)), key=lambda i: _ORDER.get(types[i], 3))
-    replay = _REPLAY % json.dumps([blobs[i] for i in order])
-    start = _FETCH.search(html)
-    assert start is not None
-    last = list(_FETCH.finditer(html))[-1]
-    return html[: start.start()] + replay + overlay + html[last.end() :]
-
-
-# ------------------------------------------------------------------------- the viewer
-def _rgba(color: Sequence[float], name: str) -> tuple[float, float, float, float]:
-    values = [float(c) for c in color]
-    if len(values) == 3:
-        values.append(1.0)
-    if len(values) != 4 or not all(0.0 <= c <= 1.0 for c in values):
-        raise ParameterError(
-            f"{name}={tuple(color)!r}: expected RGB or RGBA with entries in [0, 1]")
-    return values[0], values[1], values[2], values[3]
 
 
 def _rgb(color: Any) -> tuple[float, float, float]:
@@ -420,12 +123,12 @@ class SeaViewer:
             raise ParameterError(
                 f"show_desired={show_desired!r}: expected True, False, 'trace' or 'robot'")
         self.robot = robot
-        self.ghost_color = _rgba(ghost_color, "ghost_color")
-        self.link_color = None if link_color is None else _rgba(link_color, "link_color")
-        self.desired_color = _rgba(desired_color, "desired_color")
+        self.ghost_color = rgba(ghost_color, "ghost_color")
+        self.link_color = None if link_color is None else rgba(link_color, "link_color")
+        self.desired_color = rgba(desired_color, "desired_color")
         self.show_desired = "trace" if show_desired is True else show_desired
         self.deflection_colors = bool(deflection_colors)
-        self.background = _rgb(_rgba(background, "background"))
+        self.background = _rgb(rgba(background, "background"))
         self.visual_model = _visual_model(robot)
         self._owns_viewer = viewer is None
         self.viewer = start_server() if viewer is None else viewer
@@ -727,8 +430,8 @@ class SeaViewer:
                      None if result.desired is None else result.desired.q_d[0])
         self.viewer.set_animation(anim, play=True, repetitions=1)
         t = np.asarray(result.t, float)
-        overlay = _overlay(self.legend(result.desired is not None), t[0], t[-1], speed, fps)
-        page = _standalone(self.viewer.static_html(), overlay)
+        bar = overlay(self.legend(result.desired is not None), t[0], t[-1], speed, fps)
+        page = standalone(self.viewer.static_html(), bar)
         out = Path(path)
         if out.parent and not out.parent.is_dir():
             raise RobotFileError(
@@ -748,7 +451,7 @@ class SeaViewer:
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         if qs.shape[1] != self.robot.n:
             raise DimensionError(f"qs has shape {qs.shape}, expected (T, {self.robot.n})")
-        r, g, b, _ = _rgba(color, "color")
+        r, g, b, _ = rgba(color, "color")
         pts = self.ee_positions(qs).T.astype(np.float32)
         self.viewer[f"{ROOT}/{name}"].set_object(mg.Line(
             mg.PointsGeometry(pts),
@@ -811,8 +514,8 @@ class SeaViewer:
             raise RobotFileError(
                 f"folder '{out.parent}' of the page does not exist; create it first")
         t = np.asarray(t, dtype=float)
-        overlay = _overlay(self.legend(desired=False), t[0], t[-1], speed, fps)
-        out.write_text(_standalone(self.viewer.static_html(), overlay), encoding="utf-8")
+        bar = overlay(self.legend(desired=False), t[0], t[-1], speed, fps)
+        out.write_text(standalone(self.viewer.static_html(), bar), encoding="utf-8")
         return out
 
 
@@ -848,68 +551,3 @@ def _translation(p: Sequence[float]) -> FloatArray:
     T = np.eye(4)
     T[:3, 3] = p
     return T
-
-
-# ---------------------------------------------------------------------- entry points
-def export_result_html(result: RunResult, robot: SeaRobot, path: str | Path,
-                       fps: float = 30.0, **viewer_options: Any) -> Path:
-    """Export a run to one standalone HTML page (starts and stops a loopback server).
-
-    Args:
-        result: The run.
-        robot: The robot it ran on.
-        path: Page to write.
-        fps: Frames per second of the animation.
-        **viewer_options: Passed to :class:`SeaViewer`.
-
-    Returns:
-        The path written.
-    """
-    with SeaViewer(robot, **viewer_options) as viewer:
-        return viewer.export_html(result, path, fps=fps)
-
-
-def _load(target: RunResult | str | Path,
-          robot: SeaRobot | str | None) -> tuple[RunResult, SeaRobot]:
-    if isinstance(target, RunResult):
-        result = target
-        experiment = result.summary.get("parameters", {}).get("experiment")
-    else:
-        path = Path(target)
-        if path.is_dir():
-            if not (path / "trajectory.npz").is_file() or not (path / "summary.json").is_file():
-                raise RobotFileError(
-                    f"'{path}' is not a result folder: it needs trajectory.npz and summary.json "
-                    "(written by 'sea-pin simulate' / sea_pin.io.save_run)")
-            result = load_run(path)
-            experiment = result.summary.get("parameters", {}).get("experiment")
-        elif path.suffix == ".toml":
-            exp = Experiment.from_toml(path)
-            robot_obj = exp.load_robot() if robot is None else (
-                robot if isinstance(robot, SeaRobot) else load_robot(robot))
-            return run_experiment(exp, robot=robot_obj), robot_obj
-        else:
-            raise RobotFileError(
-                f"'{path}' is neither an experiment file (.toml) nor a result folder; "
-                "check the path")
-    if isinstance(robot, SeaRobot):
-        return result, robot
-    if robot is not None:
-        return result, load_robot(robot)
-    if experiment is None:
-        raise ConfigurationError(
-            "the result does not record its experiment (summary['parameters']['experiment']); "
-            "pass the robot explicitly (--robot NAME)")
-    return result, Experiment.from_mapping(experiment).load_robot()
-
-
-def view_result(target: RunResult | str | Path, html_path: str | Path,
-                robot: SeaRobot | str | None = None, fps: float = 30.0) -> Path:
-    """Export a run, a result folder or an experiment file (run first) to a standalone page.
-
-    The robot is ``robot`` if given, else rebuilt from the result's recorded experiment.
-    """
-    result, robot_obj = _load(target, robot)
-    return export_result_html(result, robot_obj, html_path, fps=fps)
-
-
