@@ -1,16 +1,12 @@
-"""Stiffness sweeps: alpha and beta over a grid of spring stiffnesses (paper Fig. 4-5).
-
-For every grid point the robot gets that stiffness on two of its joints (the others keep
-their file values), lambda0 is recomputed by eigenmode shaping (eq. 22) and the base
-experiment's schedule is run. Sweeps need the amplitude-triggered excitation (SPEC §3) so
-that every point is compared at the same oscillation amplitude.
+"""Running a stiffness sweep: shards of grid points on the engine, checkpoints, point files, executors.
 
 The grid is cut into shards (batches of points) that the engine advances together
-(:mod:`sea_pin.engine`); shards may go to any :class:`concurrent.futures.Executor` (a process
-pool, or dask's ``Client.get_executor()``). With ``out_dir`` every finished point is written
-to ``out_dir/points/`` and every shard checkpoints its state to ``out_dir/checkpoints/`` at
-most every ``checkpoint_every`` seconds, so a killed sweep resumes mid-run (``resume=True``)
-and gives the same bits as an uninterrupted one.
+(:func:`~sea_pin.engine.loop.simulate`); shards may go to any
+:class:`concurrent.futures.Executor` (a process pool, or dask's ``Client.get_executor()``).
+With ``out_dir`` every finished point is written to ``out_dir/points/`` and every shard
+checkpoints its state to ``out_dir/checkpoints/`` at most every ``checkpoint_every`` seconds,
+so a killed sweep resumes mid-run (``resume=True``) and gives the same bits as an
+uninterrupted one.
 """
 
 from __future__ import annotations
@@ -25,167 +21,27 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._io import atomic_write, atomic_write_text, json_safe
-from .._optional import import_optional
-from .._validation import FloatArray
-from ..budget import check_work, limits, samples
-from ..dynamics.model import SeaRobot
-from ..dynamics.schedule import DampingSchedule
-from ..engine.loop import Checkpoint, Engine, auto_substeps, make_systems
-from ..engine.results import RunResult
-from ..errors import ConfigurationError, ParameterError, SeaPinError
-from ..laws.motor_filter import filter_substeps
-from .experiment import Experiment
+from ..._io import atomic_write, atomic_write_text
+from ..._validation import FloatArray
+from ...budget import check_work, samples
+from ...dynamics.model import SeaRobot
+from ...engine.loop import Checkpoint, simulate
+from ...engine.results import RunResult
+from ...errors import ConfigurationError, ParameterError, SeaPinError
+from ...laws.motor_filter import filter_substeps
+from ..experiment import Experiment
+from .grid import check_sweep_experiment, grid_axis, grid_substeps, resolve_joints, stiffness_vectors
+from .result import SweepResult
 
 #: A progress argument: None (a bar on a terminal), a bool, or a callback(done, total) in
 #: simulated system-seconds.
 ProgressArg = bool | None | Callable[[float, float], None]
-
-#: Per-point numbers kept as arrays by :class:`SweepResult` (from each point's summary).
-FLOAT_KEYS = (
-    "alpha",
-    "beta",
-    "eigenvalue_variation",
-    "lambda0",
-    "max_link_tracking_error",
-    "max_motor_tracking_error",
-    "motor_energy",
-    "max_amplitude",
-    "sustain_amplitude",
-    "motor_loop_margin",
-)
-
-
-# --------------------------------------------------------------------- validation
-def check_sweep_experiment(base: Experiment) -> DampingSchedule:
-    """Check that ``base`` can be swept and return its schedule.
-
-    Raises:
-        ConfigurationError: Passive runs, an explicit lambda0, or a timed excitation.
-    """
-    if base.passive:
-        raise ConfigurationError('a sweep needs a controlled run; set law = "paper"')
-    if base.lambda0 is not None:
-        raise ConfigurationError(
-            f"lambda0={base.lambda0} is fixed in the experiment, but a sweep recomputes lambda0 "
-            "for every stiffness (eq. 22); remove lambda0"
-        )
-    schedule = base.resolved_schedule()
-    excite = next((p for p in schedule.phases if p.name == "excite"), None)
-    if excite is None:
-        excite = next((p for p in schedule.phases if float(np.max(p.xi)) < 0), None)
-    if excite is None or excite.until_amplitude is None:
-        what = (
-            "no excite phase"
-            if excite is None
-            else (
-                f"excite phase '{excite.name}' is timed (duration={excite.duration}, "
-                f"periods={excite.periods})"
-            )
-        )
-        raise ConfigurationError(
-            f"a sweep must use the amplitude-triggered schedule, but the schedule has {what}; "
-            "give the excite phase until_amplitude = A [rad] (CLI: --amplitude A)"
-        )
-    return schedule
-
-
-def parse_grid(text: str, name: str = "k") -> FloatArray:
-    """Parse ``START:STOP:COUNT`` into ``numpy.linspace(START, STOP, COUNT)`` [Nm/rad].
-
-    Raises:
-        ParameterError: Naming the value and the expected form.
-    """
-    parts = str(text).split(":")
-    hint = (
-        f"--{name}={text!r}: expected START:STOP:COUNT with positive stiffness values "
-        "[Nm/rad] and a positive integer COUNT, e.g. 100:800:36"
-    )
-    if len(parts) != 3:
-        raise ParameterError(hint)
-    try:
-        start, stop = float(parts[0]), float(parts[1])
-        count = int(parts[2])
-    except ValueError as exc:
-        raise ParameterError(hint) from exc
-    if not (np.isfinite(start) and np.isfinite(stop)) or start <= 0 or stop <= 0 or count < 1:
-        raise ParameterError(hint)
-    if count == 1 and start != stop:
-        raise ParameterError(f"{hint} (COUNT=1 needs START == STOP)")
-    if count > limits().work:
-        raise ParameterError(f"{hint} (COUNT={count} is beyond any affordable sweep)")
-    return np.linspace(start, stop, count)
-
-
-def _grid_axis(values: ArrayLike, name: str) -> FloatArray:
-    arr = np.array(values, dtype=float).ravel()
-    if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ParameterError(
-            f"{name}={arr.tolist()} must be a non-empty list of positive stiffness values [Nm/rad]"
-        )
-    return arr
-
-
-def resolve_joints(robot: SeaRobot, joints: Sequence[int | str]) -> tuple[int, ...]:
-    """Joint indices from indices or names; two distinct joints of the robot.
-
-    Raises:
-        ParameterError: Unknown names, indices out of range, or not two distinct joints.
-    """
-    out = []
-    for j in joints:
-        if isinstance(j, str) and not j.lstrip("-").isdigit():
-            if j not in robot.joint_names:
-                raise ParameterError(
-                    f"joint {j!r} is not a joint of '{robot.name}'; joints: {robot.joint_names}")
-            out.append(robot.joint_names.index(j))
-        else:
-            i = int(j)
-            if not 0 <= i < robot.n:
-                raise ParameterError(
-                    f"joint index {i} is out of range 0..{robot.n - 1} for '{robot.name}' "
-                    f"(joints: {robot.joint_names})"
-                )
-            out.append(i)
-    if len(out) != 2 or out[0] == out[1]:
-        raise ParameterError(f"a k1 x k2 sweep needs two distinct joints, got {list(joints)}")
-    return tuple(out)
-
-
-def stiffness_vectors(robot: SeaRobot, joints: tuple[int, ...], pairs: FloatArray) -> FloatArray:
-    """Full stiffness vectors (m, n): the robot's own, with ``joints`` set to each row of pairs."""
-    ks = np.tile(np.asarray(robot.params.stiffness, float), (len(pairs), 1))
-    ks[:, list(joints)] = pairs
-    return ks
-
-
-def grid_substeps(base: Experiment, stiffness_list: ArrayLike) -> int:
-    """One plant step for a whole sweep: the finest :func:`auto_substeps` over its stiffness vectors.
-
-    Every grid point is then integrated with the same step (comparable numerics), so that a
-    point's numbers do not depend on the batch it runs in. Points whose stiffness cannot be
-    used are skipped here (they fail in the run).
-    """
-    robot = base.load_robot()
-    best = 1.0
-    for k in np.atleast_2d(np.asarray(stiffness_list, dtype=float)):
-        try:
-            best = max(best, auto_substeps(robot.with_stiffness(k)))
-        except SeaPinError:
-            continue
-    if not best <= 1e9:
-        raise ConfigurationError(
-            f"the stiffest grid point needs {best:.3g} RK4 substeps per sample; "
-            "lower the stiffness range or give substeps explicitly"
-        )
-    return int(best)
 
 
 # ------------------------------------------------------------------ running points
@@ -252,10 +108,9 @@ def run_points(
             if progress is not None:
                 progress(samples(base.duration, dt) * dt * len(robots))
         else:
-            systems = make_systems(robots, base.duration, substeps=base.substeps, mode=base.mode,
-                                   lambda0=base.lambda0, keep=keep_trajectories, threads=num_threads)
-            engine = Engine(systems, base.make_law(), threads=num_threads)
-            out = engine.run(checkpoint=ckpt, progress=progress)
+            out = simulate(robots, base.make_law(), base.duration, substeps=base.substeps, mode=base.mode,
+                           lambda0=base.lambda0, keep=keep_trajectories, threads=num_threads,
+                           checkpoint=ckpt, progress=progress)
             if done is not None and ckpt is not None:
                 done.save({"results": out})  # before the engine state goes: a kill loses nothing
                 ckpt.path.unlink(missing_ok=True)
@@ -293,202 +148,6 @@ def failed_result(robot: SeaRobot, stiffness: FloatArray, exc: SeaPinError) -> R
                               stiffness=np.asarray(stiffness, float), lambda0=float("nan"),
                               motor_loop_margin=np.array([]))
 
-
-# ------------------------------------------------------------------------ result
-@dataclass(frozen=True, eq=False)
-class SweepResult:
-    """alpha, beta and every other per-point number over a k1 x k2 grid.
-
-    Arrays are indexed ``[i, j]`` for the point (k1[i], k2[j]).
-
-    Attributes:
-        k1, k2: Grid axes [Nm/rad] of the two swept joints.
-        joints: Indices of the swept joints.
-        points: One :class:`~sea_pin.engine.results.RunResult` per grid point, row-major.
-        experiment: The base experiment (``Experiment.to_dict()``).
-    """
-
-    k1: FloatArray
-    k2: FloatArray
-    points: tuple[RunResult, ...]
-    joints: tuple[int, int] = (0, 1)
-    experiment: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        for name in ("k1", "k2"):
-            arr = np.array(getattr(self, name), dtype=float)
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        object.__setattr__(self, "points", tuple(self.points))
-        if len(self.points) != self.k1.size * self.k2.size:
-            raise ParameterError(
-                f"SweepResult has {len(self.points)} points, expected {self.k1.size} x {self.k2.size}"
-            )
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """(len(k1), len(k2))."""
-        return (self.k1.size, self.k2.size)
-
-    def array(self, key: str) -> FloatArray:
-        """A per-point number of the summaries as an (n1, n2) array (NaN where undefined)."""
-        vals = [p.summary.get(key) for p in self.points]
-        return np.array([np.nan if v is None else float(v) for v in vals]).reshape(self.shape)
-
-    @property
-    def alpha(self) -> FloatArray:
-        """Motion embodiment (eq. 24), NaN where the point did not reach its window."""
-        return self.array("alpha")
-
-    @property
-    def beta(self) -> FloatArray:
-        """Stiffness embodiment (eq. 23)."""
-        return self.array("beta")
-
-    @property
-    def eigenvalue_variation(self) -> FloatArray:
-        """Max |lambda_1 - lambda0| / lambda0 in the window."""
-        return self.array("eigenvalue_variation")
-
-    @property
-    def lambda0(self) -> FloatArray:
-        """One-mode eigenvalue of each point [1/s^2]."""
-        return self.array("lambda0")
-
-    @property
-    def status(self) -> np.ndarray:
-        """Status of each point (see :data:`sea_pin.engine.results.STATUSES`)."""
-        return np.array([p.status for p in self.points], dtype=object).reshape(self.shape)
-
-    @property
-    def reasons(self) -> np.ndarray:
-        """Why a point is not "ok" ("" otherwise)."""
-        return np.array([p.reason for p in self.points], dtype=object).reshape(self.shape)
-
-    @property
-    def valid(self) -> np.ndarray:
-        """Mask of points that reached their evaluation window ("ok" or "limit") with a finite alpha."""
-        return np.isin(self.status, ("ok", "limit")) & np.isfinite(self.alpha)
-
-    def point(self, i: int, j: int) -> RunResult:
-        """The result of grid point (k1[i], k2[j])."""
-        return self.points[i * self.k2.size + j]
-
-    def argmax(self) -> dict[str, Any]:
-        """The grid point of largest alpha among "ok"/"limit" points.
-
-        Raises:
-            ConfigurationError: If no point ran to its window.
-        """
-        if not self.valid.any():
-            raise ConfigurationError("no grid point reached its evaluation window; see SweepResult.reasons")
-        a = np.where(self.valid, self.alpha, -np.inf)
-        i, j = np.unravel_index(int(np.argmax(a)), a.shape)
-        return {
-            "k1": float(self.k1[i]),
-            "k2": float(self.k2[j]),
-            "alpha": float(self.alpha[i, j]),
-            "beta": float(self.beta[i, j]),
-            "i": int(i),
-            "j": int(j),
-        }
-
-    def spearman(self) -> float:
-        """Spearman rank correlation of alpha with beta over the valid points (NaN if < 3)."""
-        m = self.valid & np.isfinite(self.beta)
-        if m.sum() < 3:
-            return float("nan")
-        from scipy.stats import spearmanr
-
-        return float(spearmanr(self.alpha[m], self.beta[m]).statistic)
-
-    def summary(self) -> dict[str, Any]:
-        """What ``summary.json`` holds."""
-        from ..engine.results import STATUSES
-
-        counts = {s: int(np.sum(self.status == s)) for s in STATUSES}
-        try:
-            best: dict[str, Any] | None = self.argmax()
-        except ConfigurationError:
-            best = None
-        return json_safe(
-            {
-                "grid": {
-                    "k1": self.k1.tolist(),
-                    "k2": self.k2.tolist(),
-                    "joints": list(self.joints),
-                    "shape": list(self.shape),
-                },
-                "argmax": best,
-                "spearman_alpha_beta": self.spearman(),
-                "status_counts": counts,
-                "experiment": self.experiment,
-            }
-        )
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The arrays of ``sweep.npz``."""
-        out: dict[str, np.ndarray] = {"k1": self.k1, "k2": self.k2, "joints": np.array(self.joints)}
-        for key in FLOAT_KEYS:
-            out[key] = self.array(key)
-        n4 = max((len(p.final_state) for p in self.points), default=0)
-        final = np.full(self.shape + (n4,), np.nan)
-        for idx, p in enumerate(self.points):
-            if len(p.final_state):
-                final[np.unravel_index(idx, self.shape)] = p.final_state
-        out["final_state"] = final
-        out["status"] = self.status.astype(str)
-        out["reasons"] = self.reasons.astype(str)
-        return out
-
-    def plot(self) -> Any:
-        """Maps of alpha and beta side by side, argmax of alpha marked (a matplotlib Figure).
-
-        The figure is built without pyplot, so the backend (e.g. a notebook's inline one) is
-        left alone; it shows as the value of a notebook cell.
-        """
-        from ..views.plotting import sweep_maps
-
-        return sweep_maps(self)
-
-    def to_dataframe(self) -> Any:
-        """One row per grid point as a pandas DataFrame (extra ``sea_pin[pandas]``).
-
-        Columns: ``i``, ``j`` (grid indices), ``k1``, ``k2`` [Nm/rad] (stiffness of the two
-        swept joints), ``status``, ``reason`` and the per-point numbers of :data:`FLOAT_KEYS`
-        (NaN where undefined); rows in the order of :attr:`points`.
-
-        Raises:
-            MissingDependencyError: pandas is not installed.
-        """
-        pd = import_optional("pandas", "pandas", feature="SweepResult.to_dataframe()")
-        i, j = np.unravel_index(np.arange(len(self.points)), self.shape)
-        columns: dict[str, Any] = {
-            "i": i,
-            "j": j,
-            "k1": self.k1[i],
-            "k2": self.k2[j],
-            "status": self.status.ravel().astype(str),
-            "reason": self.reasons.ravel().astype(str),
-        }
-        for key in FLOAT_KEYS:
-            columns[key] = self.array(key).ravel()
-        return pd.DataFrame(columns)
-
-    def __repr__(self) -> str:
-        counts = ", ".join(f"{k} {v}" for k, v in self.summary()["status_counts"].items() if v)
-        robot = self.points[0].robot if self.points else "?"
-        duration = self.experiment.get("duration")
-        length = "" if duration is None else f", duration={float(duration):.4g} s"
-        try:
-            b = self.argmax()
-            best = f"; best alpha={b['alpha']:.4g}, beta={b['beta']:.4g} at k=({b['k1']:.4g}, {b['k2']:.4g})"
-        except ConfigurationError:
-            best = ""
-        return (
-            f"SweepResult(robot={robot!r}, {self.shape[0]} x {self.shape[1]} points over joints "
-            f"{list(self.joints)}{length}, status {counts}{best})"
-        )
 
 
 # ------------------------------------------------------------------------ points on disk
@@ -584,6 +243,7 @@ def _run_shard(
     )
 
 
+
 def run_sweep(
     base: Experiment,
     k1: ArrayLike,
@@ -632,7 +292,7 @@ def run_sweep(
     if resume and out_dir is None:
         raise ConfigurationError("resume=True needs out_dir (where the finished points are)")
     check_sweep_experiment(base)
-    k1a, k2a = _grid_axis(k1, "k1"), _grid_axis(k2, "k2")
+    k1a, k2a = grid_axis(k1, "k1"), grid_axis(k2, "k2")
     robot = base.load_robot()
     js = resolve_joints(robot, joints)
     npts = k1a.size * k2a.size
@@ -735,24 +395,3 @@ def _drain(report: Any, bar: _Progress) -> None:
         except queue.Empty:
             return
 
-
-def balanced_batch_size(points: int, workers: int, largest: int = 512) -> int:
-    """Batch size that splits ``points`` into a multiple of ``workers`` equal batches.
-
-    Every worker then gets the same share, and no batch exceeds ``largest`` points.
-    """
-    rounds = -(-points // (workers * largest))
-    return max(1, -(-points // (workers * rounds)))
-
-
-__all__ = [
-    "SweepResult",
-    "balanced_batch_size",
-    "check_sweep_experiment",
-    "die_with_parent",
-    "grid_substeps",
-    "parse_grid",
-    "remove_checkpoints",
-    "run_points",
-    "run_sweep",
-]
