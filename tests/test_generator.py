@@ -8,9 +8,9 @@ import pytest
 from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
 from sea_pin.dynamics.schedule import desired_amplitude, smoothstep5
 from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.laws.base import DesiredTrajectory
 from sea_pin.laws.generator import per_mode_acceleration, per_mode_jerk
 from sea_pin.laws.motor_filter import MotorFilter
-from sea_pin.laws.tracking import DesiredTrajectory
 
 LOCKSTEP = 1e-9  # rad
 #: Linear vs general generator path, relative to each signal's largest magnitude. Both take

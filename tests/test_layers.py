@@ -70,14 +70,18 @@ def imports(known: dict[str, Path]) -> list[Import]:
     return [imp for name, path in known.items() for imp in _imports_of(name, path, known)]
 
 
+def _stem(node: ast.ImportFrom, package: str) -> str:
+    """The absolute name of the module a ``from ... import`` reads (relative to ``package``)."""
+    if not node.level:
+        return node.module or ""
+    parts = package.split(".")
+    return ".".join(parts[: len(parts) - (node.level - 1)] + ([node.module] if node.module else []))
+
+
 def _targets(node: ast.AST, package: str, known: dict[str, Path]) -> list[str]:
     """The sea_pin modules one AST node imports (none for a node that is not an import)."""
     if isinstance(node, ast.ImportFrom):
-        if node.level:
-            parts = package.split(".")
-            stem = ".".join(parts[: len(parts) - (node.level - 1)] + ([node.module] if node.module else []))
-        else:
-            stem = node.module or ""
+        stem = _stem(node, package)
         if stem != FACADE and not stem.startswith(FACADE + "."):
             return []
         return [f"{stem}.{a.name}" if f"{stem}.{a.name}" in known else stem for a in node.names]
@@ -180,6 +184,7 @@ def test_the_walk_sees_every_kind_of_import(tmp_path: Path) -> None:
                          "def law(n):\n    return importlib.import_module(f'sea_pin.studies.{n}')\n",
         "studies/__init__.py": "",
         "studies/s.py": "from .. import _help\n",
+        "studies/t.py": "def f():\n    from .views import v\n",  # one level too few: no such module
         "views/__init__.py": "",
         "views/v.py": "from .. import go\n",  # the facade
     }
@@ -195,6 +200,7 @@ def test_the_walk_sees_every_kind_of_import(tmp_path: Path) -> None:
     assert "sea_pin.engine.run:8 (engine) imports sea_pin.studies (studies)" in found
     assert "sea_pin.views.v:1 (views) imports sea_pin (facade)" in found
     assert len(found.splitlines()) == 5
+    assert unresolved(known) == ["sea_pin.studies.t:2 imports sea_pin.studies.views, which does not exist"]
     # the facade -> engine.run -> (save(), not plot()) views.v -> facade loop is a circle too
     assert sorted(circles(known)) == [["sea_pin", "sea_pin.engine.run", "sea_pin.views.v"],
                                       ["sea_pin.dynamics.a", "sea_pin.laws.b"]]
@@ -209,6 +215,28 @@ def test_the_walk_reads_the_whole_package() -> None:
     assert ("sea_pin.engine.loop", "sea_pin.dynamics.plant") in pairs
     assert ("sea_pin.engine.results", "sea_pin.views.plotting") in pairs  # RunResult.plot
     assert any(i.in_plot for i in found)
+
+
+def unresolved(known: dict[str, Path]) -> list[str]:
+    """sea_pin imports of a module that does not exist (a relative import with a level too few)."""
+    out = []
+    for name, path in known.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                stems = [_stem(node, package)]
+            elif isinstance(node, ast.Import):
+                stems = [a.name for a in node.names]
+            else:
+                continue
+            out += [f"{name}:{node.lineno} imports {s}, which does not exist" for s in stems
+                    if s.split(".")[0] == FACADE and s not in known]
+    return out
+
+
+def test_every_import_names_a_module_that_exists() -> None:
+    bad = unresolved(modules())
+    assert not bad, "\n".join(bad)
 
 
 def test_no_module_imports_a_higher_layer() -> None:

@@ -163,9 +163,9 @@ def test_from_an_experiment_and_its_options():
 
 
 @pytest.mark.parametrize(("options", "match"), [
-    ({"gain": [0.1, 0.1]}, r"unknown key\(s\) 'gain' \(did you mean 'gains'\?\)"),
+    ({"gain": [0.1, 0.1]}, r"unknown option 'gain' \(did you mean 'gains'\?\)"),
     ({"gains": [0.1]}, r"gains=\[0.1\]: expected \[k_p, k_i\]"),
-    ({"switch_time": -1.0}, r"switch_time=-1.0 must be a positive number \[s\]"),
+    ({"switch_time": -1.0}, r"switch_time=-1.0: expected a positive finite number \[s\]"),
     ({"direction": "mode2"}, r"differs from the experiment's mode 1"),
     ({"settle_turns": 0}, r"settle_turns=0 must be a positive integer"),
 ])

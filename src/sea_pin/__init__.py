@@ -62,14 +62,14 @@ from .errors import (
     RobotModelError,
     SeaPinError,
 )
-from .laws.base import Command, Controller, PlantState, Reference, Systems
+from .laws.base import Command, Controller, DesiredTrajectory, PlantState, Reference, Systems
 from .laws.generator import Seed
 from .laws.motor_filter import MotorFilter
 from .laws.nnm import NnmLaw
 from .laws.paper import PaperLaw
 from .laws.passive import Passive, SetpointPD
 from .laws.threshold import ThresholdLaw
-from .laws.tracking import DesiredTrajectory, FilteredTracking
+from .laws.tracking import FilteredTracking
 from .studies.compare import Comparison, compare_laws
 from .studies.experiment import Experiment, run_experiment
 from .studies.plant_error import PlantError

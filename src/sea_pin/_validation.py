@@ -73,10 +73,19 @@ def as_positive_vector(
 
 
 def as_scalar(value: object, name: str, *, positive: bool = False, integer: bool = False,
-              error: type[SeaPinError] = ParameterError) -> float:
+              allow_zero: bool = False, unit: str = "", error: type[SeaPinError] = ParameterError) -> float:
     """Return ``value`` as a finite float (an int when ``integer``), after checking its type.
 
     Booleans and strings are refused: an experiment file's ``true`` or ``"5"`` is not a number.
+
+    Args:
+        value: The value given.
+        name: Its name in the message.
+        positive: It must be > 0 (>= 0 with ``allow_zero``).
+        integer: It must be a whole number (returned as an int).
+        allow_zero: With ``positive``: zero is accepted too.
+        unit: Its unit, for the message (e.g. "s").
+        error: The exception class raised.
 
     Raises:
         ``error``: Naming the value and the kind of number expected.
@@ -86,9 +95,11 @@ def as_scalar(value: object, name: str, *, positive: bool = False, integer: bool
         x = float(value) if ok else math.nan  # type: ignore[arg-type]
     except OverflowError:  # an int beyond the float range
         x = math.inf
-    if not ok or not math.isfinite(x) or (positive and x <= 0) or (integer and x != int(x)):
-        kind = ("a positive " if positive else "a ") + ("integer" if integer else "finite number")
-        raise error(f"{name}={value!r}: expected {kind}")
+    low = positive and (x < 0 if allow_zero else x <= 0)
+    if not ok or not math.isfinite(x) or low or (integer and x != int(x)):
+        sign = ("a non-negative " if allow_zero else "a positive ") if positive else "a "
+        kind = sign + ("integer" if integer else "finite number")
+        raise error(f"{name}={value!r}: expected {kind}" + (f" [{unit}]" if unit else ""))
     return int(x) if integer else x
 
 
@@ -140,3 +151,11 @@ def reject_unknown(
         raise error(
             f"{where}: unknown {what}{plural} {each}. Known {what}s: {allowed}; fix the spelling or remove it"
         )
+
+
+def finite_or_none(x: Any) -> float | None:
+    """``x`` as a float, or ``None`` when it is ``None``, NaN or infinite (an undefined number)."""
+    if x is None:
+        return None
+    value = float(x)
+    return value if math.isfinite(value) else None

@@ -91,3 +91,8 @@ class GeneratorDivergenceError(DivergenceError, ConfigurationError):
         time: Time [s] of the generator step that reached the bound.
         state: The desired link position q_d [rad] at that step, shape (n,).
     """
+
+
+def describe(error: BaseException) -> str:
+    """One line for an error kept in a record (a run's ``reason``, a report's problem): type and message."""
+    return f"{type(error).__name__}: {error}"

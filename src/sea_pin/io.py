@@ -36,7 +36,7 @@ import numpy as np
 from ._io import atomic_write_text, json_text, load_npz, read_json, save_npz, write_json
 from .engine.results import RunResult, Trajectory
 from .errors import ConfigurationError
-from .laws.tracking import DesiredTrajectory
+from .laws.base import DesiredTrajectory
 from .studies.compare import Comparison
 from .studies.design import DesignResult
 from .studies.sweep import SweepResult

@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics.schedule import DampingSchedule, Phase
 from ..errors import ConfigurationError
 from ..io import save_run
 from ..studies.experiment import Experiment, run_experiment
@@ -96,25 +95,8 @@ def build_experiment(args: argparse.Namespace) -> Experiment:
             changes["initial_theta"] = tuple(args.initial_theta)
     exp = exp.replace(**changes)
     if getattr(args, "xi", None) is not None or getattr(args, "amplitude", None) is not None:
-        exp = exp.replace(schedule=_override_excite(exp.resolved_schedule(), args.xi, args.amplitude))
+        exp = exp.replace(schedule=exp.resolved_schedule().with_excite(xi=args.xi, amplitude=args.amplitude))
     return exp
-
-
-def _override_excite(schedule: DampingSchedule, xi: float | None, amplitude: float | None) -> DampingSchedule:
-    phases = list(schedule.phases)
-    idx = next((i for i, p in enumerate(phases) if p.name == "excite"), 0)
-    p = phases[idx]
-    if xi is not None and xi >= 0:
-        raise ConfigurationError(f"--xi={xi} must be negative to excite (xi < 0 injects energy)")
-    phases[idx] = Phase(
-        p.name,
-        p.xi if xi is None else xi,
-        duration=None if amplitude is not None else p.duration,
-        periods=None if amplitude is not None else p.periods,
-        until_amplitude=amplitude if amplitude is not None else p.until_amplitude,
-        max_duration=p.max_duration,
-    )
-    return DampingSchedule(tuple(phases), schedule.transition)
 
 
 def _num(x: float | None, spec: str) -> str:

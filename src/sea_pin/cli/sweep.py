@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
-import dataclasses
 import os
 from pathlib import Path
 from typing import Any
@@ -12,7 +11,6 @@ from typing import Any
 import numpy as np
 
 from .._optional import import_optional
-from ..dynamics.schedule import DampingSchedule
 from ..errors import ParameterError
 from ..io import save_sweep
 from ..studies.experiment import Experiment
@@ -63,14 +61,7 @@ def experiment_from_args(args: argparse.Namespace) -> Experiment:
     if args.duration is not None:
         base = base.replace(duration=float(args.duration))
     if args.amplitude is not None:
-        if not np.isfinite(args.amplitude) or args.amplitude <= 0:
-            raise ParameterError(f"--amplitude={args.amplitude!r} must be a positive angle [rad]")
-        sched = base.resolved_schedule()
-        phases = list(sched.phases)
-        idx = next((k for k, p in enumerate(phases) if p.name == "excite"), 0)
-        phases[idx] = dataclasses.replace(phases[idx], duration=None, periods=None,
-                                          until_amplitude=float(args.amplitude))
-        base = base.replace(schedule=DampingSchedule(tuple(phases), sched.transition))
+        base = base.replace(schedule=base.resolved_schedule().with_excite(amplitude=args.amplitude))
     return base
 
 

@@ -3,14 +3,16 @@ r"""The desired one-mode oscillator with equal damping ratios (paper eq. 16 and 
 With K_d = lambda0 M (eq. 8) and equal xi, the desired link dynamics are n identical damped
 linear oscillators in e = q_d - q*: :math:`\ddot e = -2\xi\sqrt{\lambda_0}\,\dot e - \lambda_0 e`.
 :func:`acceleration` is that formula, :func:`jerk` and :func:`snap` its time derivatives with a
-time-varying xi. The generator (:mod:`sea_pin.laws.generator`) integrates it; the damping
-schedule (:func:`sea_pin.dynamics.schedule.ramp_transition`) maps it over a ramp.
+time-varying xi, and :func:`linear_period` its undamped period 2 pi / sqrt(lambda0). The
+generator (:mod:`sea_pin.laws.generator`) integrates it; the damping schedule
+(:func:`sea_pin.dynamics.schedule.ramp_transition`) maps it over a ramp.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray
@@ -50,3 +52,12 @@ def snap(
 ) -> FloatArray:
     """Fourth derivative of q_d with equal xi [rad/s^4]: d/dt of :func:`jerk`."""
     return -2.0 * omega0 * (ddxi * de + 2.0 * dxi * dde + xi * ddde) - lambda0 * dde  # type: ignore[operator]
+
+
+def linear_period(lambda0: ArrayLike) -> Any:
+    """Period 2 pi / sqrt(lambda0) [s] of the one-mode oscillation (eq. 16 with xi = 0).
+
+    A float for a scalar ``lambda0`` [1/s^2], else an array of the same shape (elementwise).
+    """
+    out = 2.0 * np.pi / np.sqrt(lambda0)
+    return float(out) if np.ndim(out) == 0 else out

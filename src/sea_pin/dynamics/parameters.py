@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector, did_you_mean, frozen
+from .._validation import FloatArray, as_vector, did_you_mean, frozen, reject_unknown
 from ..errors import DimensionError, ParameterError
 from . import schema
 
@@ -135,10 +135,7 @@ class SeaParameters:
         Changing ``kp`` or ``motor_inertia`` keeps K_D critically damped if it was.
         """
         fields = [f.name for f in dataclasses.fields(self) if not f.name.startswith("_")]
-        unknown = set(changes) - set(fields)
-        if unknown:
-            hints = "; ".join(f"'{k}'{did_you_mean(k, fields)}" for k in sorted(unknown))
-            raise ParameterError(f"unknown SEA parameter(s) {hints}; known: {sorted(fields)}")
+        reject_unknown(changes, fields, "SeaParameters.replace", what="SEA parameter")
         if "kd" not in changes and self.kd_is_critical:
             changes["kd"] = None
         return dataclasses.replace(self, **changes)

@@ -32,7 +32,7 @@ from .rk4 import rk4_combine, rk4_stage, rk4_step
 #: A state entry whose magnitude reaches this (rad or rad/s), or a non-finite one, is divergence.
 DIVERGENCE_BOUND = 1e6
 
-#: ABA over a batch into a buffer: (q, dq, tau, out), each (B, n) (1-D for a batch of one).
+#: ABA over a batch into a buffer: (q, dq, tau, out), each (nb, n) (1-D for a batch of one).
 AbaInto = Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]
 
 #: Entries per joint of a plant step's work row (:class:`PlantRK4`).
@@ -63,7 +63,7 @@ def split_state(x: FloatArray, n: int) -> tuple[FloatArray, FloatArray, FloatArr
 
 
 def diverged(x: FloatArray) -> np.ndarray:
-    """Per system of x (B, 4n): whether some |entry| >= DIVERGENCE_BOUND or is non-finite."""
+    """Per system of x (nb, 4n): whether some |entry| >= DIVERGENCE_BOUND or is non-finite."""
     out = np.empty(len(x), dtype=np.bool_)
     _diverged(np.ascontiguousarray(x, dtype=float), DIVERGENCE_BOUND, out)
     return out

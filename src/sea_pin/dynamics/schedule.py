@@ -9,6 +9,7 @@ of the period 2 pi / sqrt(lambda0); a step is available as the explicit choice
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, no_type_check
@@ -18,9 +19,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._jit import jit, jitable
-from .._validation import FloatArray, as_scalar
+from .._validation import FloatArray, as_scalar, reject_unknown
 from ..errors import ConfigurationError
-from .oscillator import acceleration
+from .oscillator import acceleration, linear_period
 from .rk4 import STAGE_TIMES, rk4_step
 
 
@@ -60,7 +61,7 @@ def ramped_xi(
 @jit
 @no_type_check
 def _ramps(tt, switch, ramp, has_from, xi_from, target, out):  # pragma: no cover (compiled)
-    """xi, rate, curvature (3, T, B, n) at times tt (T,): on a ramp while one lasts, else the target."""
+    """xi, rate, curvature (3, T, nb, n) at times tt (T,): on a ramp while one lasts, else the target."""
     nb, n = target.shape
     for a in range(tt.shape[0]):
         t = tt[a]
@@ -229,16 +230,11 @@ class DampingSchedule:
         phases = data.get("phase", [])
         if not phases or not isinstance(phases, list) or not all(isinstance(p, Mapping) for p in phases):
             raise ConfigurationError("[schedule] needs at least one [[schedule.phase]] table")
-        extra = set(data) - {"phase", "transition"}
-        if extra:
-            raise ConfigurationError(
-                f"[schedule]: unknown keys {sorted(extra)}; known: ['phase', 'transition']")
-        known = {"name", "xi", "duration", "periods", "until_amplitude", "max_duration"}
+        reject_unknown(data, ("phase", "transition"), "[schedule]", error=ConfigurationError)
+        known = ("name", "xi", "duration", "periods", "until_amplitude", "max_duration")
         built = []
         for i, p in enumerate(phases):
-            extra = set(p) - known
-            if extra:
-                raise ConfigurationError(f"[[schedule.phase]] #{i + 1}: unknown keys {sorted(extra)}")
+            reject_unknown(p, known, f"[[schedule.phase]] #{i + 1}", error=ConfigurationError)
             if "xi" not in p:
                 raise ConfigurationError(f"[[schedule.phase]] #{i + 1} needs 'xi'")
             built.append(
@@ -265,6 +261,47 @@ class DampingSchedule:
         out["transition"] = "quarter-period" if self.transition is None else self.transition
         return out
 
+    def index(self, name: str) -> int | None:
+        """Index of the first phase called ``name``, or ``None``."""
+        return next((i for i, p in enumerate(self.phases) if p.name == name), None)
+
+    def phase(self, name: str) -> Phase | None:
+        """The first phase called ``name``, or ``None``."""
+        i = self.index(name)
+        return None if i is None else self.phases[i]
+
+    def excite_index(self) -> int | None:
+        """The excitation phase: the one called "excite", else the first with a negative xi, else ``None``."""
+        named = self.index("excite")
+        if named is not None:
+            return named
+        return next((i for i, p in enumerate(self.phases) if float(np.max(p.xi)) < 0), None)
+
+    def with_excite(self, *, xi: float | None = None, amplitude: float | None = None) -> DampingSchedule:
+        """This schedule with its excitation phase (:meth:`excite_index`, else the first) changed.
+
+        Args:
+            xi: Its damping ratio, negative (xi < 0 injects energy); ``None`` keeps it.
+            amplitude: End it when the desired amplitude reaches this [rad] (an amplitude
+                trigger in place of its duration or periods); ``None`` keeps its end.
+
+        Raises:
+            ConfigurationError: A non-negative ``xi`` or a non-positive ``amplitude``, naming the
+                command-line flag that sets it.
+        """
+        if xi is not None and not (math.isfinite(xi) and xi < 0):
+            raise ConfigurationError(f"--xi={xi} must be negative to excite (xi < 0 injects energy)")
+        if amplitude is not None and not (math.isfinite(amplitude) and amplitude > 0):
+            raise ConfigurationError(f"--amplitude={amplitude!r} must be a positive angle [rad]")
+        phases = list(self.phases)
+        k = self.excite_index() or 0
+        p = phases[k]
+        end: dict[str, float | None] = (
+            {"duration": p.duration, "periods": p.periods, "until_amplitude": p.until_amplitude}
+            if amplitude is None else {"until_amplitude": float(amplitude)})
+        phases[k] = Phase(p.name, p.xi if xi is None else float(xi), **end, max_duration=p.max_duration)
+        return DampingSchedule(tuple(phases), self.transition)
+
     @property
     def per_mode(self) -> bool:
         """Whether any phase gives different xi to different modes."""
@@ -275,7 +312,7 @@ class DampingSchedule:
 
         A timed phase shorter than the transition ramp cannot be ramped into.
         """
-        period = 2.0 * np.pi / np.sqrt(lambda0)
+        period = linear_period(lambda0)
         ramp = period / 4.0 if self.transition is None else float(self.transition)
         for p in self.phases:
             length = (
@@ -291,7 +328,7 @@ class DampingSchedule:
         return None
 
     def start(self, n: int, lambda0: ArrayLike) -> ScheduleState:
-        """Runtime state for a batch of runs with n modes at eigenvalues lambda0 [1/s^2], (B,).
+        """Runtime state for a batch of runs with n modes at eigenvalues lambda0 [1/s^2], (nb,).
 
         Raises:
             ConfigurationError: See :meth:`check` (the first failing system).
@@ -305,7 +342,7 @@ class DampingSchedule:
 
 
 class ScheduleState:
-    """The evolving state of a :class:`DampingSchedule` for a batch of B runs.
+    """The evolving state of a :class:`DampingSchedule` for a batch of nb runs.
 
     xi(t) and its derivatives are pure functions of t between phase switches, so they may be
     evaluated at intermediate integration stages; switches happen only at step boundaries
@@ -315,7 +352,7 @@ class ScheduleState:
     Args:
         schedule: The schedule.
         n: Number of modes (joints).
-        lambda0: One-mode eigenvalue of each system [1/s^2], (B,).
+        lambda0: One-mode eigenvalue of each system [1/s^2], (nb,).
     """
 
     def __init__(self, schedule: DampingSchedule, n: int, lambda0: FloatArray) -> None:
@@ -325,9 +362,9 @@ class ScheduleState:
         self.xis = np.array([p.xi_vector(n) for p in schedule.phases])
         nb = len(lambda0)
         self.nb = nb
-        #: Oscillation period 2 pi / sqrt(lambda0) [s], (B,).
-        self.period = 2.0 * np.pi / np.sqrt(lambda0)
-        #: Ramp time [s], (B,).
+        #: Oscillation period 2 pi / sqrt(lambda0) [s], (nb,).
+        self.period = linear_period(lambda0)
+        #: Ramp time [s], (nb,).
         quarter = self.period / 4.0
         self.ramp = quarter if schedule.transition is None else np.full(nb, float(schedule.transition))
         self.index = np.zeros(nb, dtype=np.int64)
@@ -342,7 +379,7 @@ class ScheduleState:
         self.waits = np.array([p.until_amplitude is not None for p in schedule.phases])
         self._update_checks(np.arange(nb))
         w0 = 2.0 * np.pi / self.period
-        #: lambda0 of the envelope the amplitude trigger computes, (B,).
+        #: lambda0 of the envelope the amplitude trigger computes, (nb,).
         self._lambda_envelope = w0 * w0
 
     def _update_checks(self, systems: np.ndarray) -> None:
@@ -376,7 +413,7 @@ class ScheduleState:
         return self._ramp_end
 
     def target(self) -> FloatArray:
-        """Xi of each system's current phase, (B, n) (its value outside ramps)."""
+        """Xi of each system's current phase, (nb, n) (its value outside ramps)."""
         return self.xis[self.index]
 
     @property
@@ -385,12 +422,12 @@ class ScheduleState:
         return len(self.schedule.phases) - 1
 
     def xi(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Damping ratio, its rate and curvature at times t of any shape S, each S + (B, n).
+        """Damping ratio, its rate and curvature at times t of any shape S, each S + (nb, n).
 
         Valid for times at or after each system's last switch (the current phase).
         """
         tt = np.asarray(t, dtype=float)[..., None]  # (*S, 1)
-        target = self.xis[self.index]  # (B, n)
+        target = self.xis[self.index]  # (nb, n)
         shape = tt.shape[:-1] + target.shape
         if not self.has_from.any() or float(np.min(tt)) >= self._ramp_end:
             zero = np.zeros(shape)
@@ -401,7 +438,7 @@ class ScheduleState:
         return out[0], out[1], out[2]
 
     def _ramp_transition(self, p: int) -> FloatArray:
-        """Phi (B, 2, 2) of one joint's desired motion over the ramp from phase p into p + 1.
+        """Phi (nb, 2, 2) of one joint's desired motion over the ramp from phase p into p + 1.
 
         (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start (:func:`ramp_transition`);
         for per-mode xi the mode with the smallest xi.
@@ -445,7 +482,7 @@ class ScheduleState:
         """What the amplitude trigger needs per phase (cached).
 
         Whether it looks past the ramp into the next phase, that phase's xi, and the ramp's
-        transition (phases, B, 2, 2) (zero where unused).
+        transition (phases, nb, 2, 2) (zero where unused).
         """
         cache = self._triggers
         if per_mode not in cache:

@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike
 from .._validation import FloatArray, frozen
 from ..errors import DimensionError, ParameterError, RobotModelError
 from .model import SeaRobot
+from .oscillator import linear_period
 
 
 def _square_pair(K: ArrayLike, M: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -183,7 +184,7 @@ class Shaping:
     @property
     def period(self) -> float:
         """Oscillation period 2 pi / sqrt(lambda0) [s]."""
-        return 2.0 * np.pi / self.omega0
+        return float(linear_period(self.lambda0))
 
     @property
     def frequencies_hz(self) -> FloatArray:

@@ -78,7 +78,7 @@ class Backend:
 
     # ------------------------------------------------------------------ plant stages
     def aba(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """Link accelerations ABA(q, dq, tau) [rad/s^2] of every system; arrays (B, n).
+        """Link accelerations ABA(q, dq, tau) [rad/s^2] of every system; arrays (nb, n).
 
         For a batch of one the arrays may also be 1-D (n,) (the plant's fast path).
         """
@@ -107,7 +107,7 @@ class Backend:
 
         (:data:`~sea_pin.dynamics.plant.AbaInto`.)
 
-        Arrays (B, n) whose rows may be strided (the plant's work rows); 1-D (n,) for a batch
+        Arrays (nb, n) whose rows may be strided (the plant's work rows); 1-D (n,) for a batch
         of one. A batch that shares one model calls ``abaInParallel`` on the strided views directly.
         """
         model, data, world = self.model, self._data[0], pin.Convention.WORLD
@@ -139,7 +139,7 @@ class Backend:
 
         One ``rneaInParallel`` call per distinct model. When systems have different models,
         ``systems`` gives the system of each row of the axis before the joints (default: that
-        axis is the system axis, length B).
+        axis is the system axis, length nb).
         """
         q, v, a = np.broadcast_arrays(q, v, a)
         shape = q.shape

@@ -13,9 +13,9 @@ from __future__ import annotations
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import Shaping
+from ..laws.base import DesiredTrajectory
 from ..laws.generator import Seed
 from ..laws.paper import PaperLaw
-from ..laws.tracking import DesiredTrajectory
 from .loop import simulate
 
 

@@ -32,10 +32,12 @@ from .._io import atomic_write
 from .._validation import FloatArray
 from ..budget import check_memory, check_work, samples
 from ..dynamics.model import SeaRobot
+from ..dynamics.oscillator import linear_period
 from ..dynamics.plant import WORK, PlantRK4, diverged, divergence_error, spring_torque
 from ..dynamics.shaping import motor_loop_margin, two_mass_modes
 from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPinError
 from ..laws.base import Command, Controller, PlantState, Systems
+from ..laws.pd import motor_torque
 from .backend import Backend
 from .metrics import INTERVAL_FIELDS, Accumulator, EnergyAccumulator
 from .results import RunResult, Trajectory
@@ -308,10 +310,10 @@ class Engine:
         self.chunk = int(chunk)
         self._intervals = np.zeros((0, nb, len(INTERVAL_FIELDS) + n))
         models = [r.model for r in systems.robots]
+        # the plant's backend: the law's own when the law's models are the plant's
+        same = tuple(r.model for r in systems.models) == tuple(models)
         self.backend = (
-            systems.backend
-            if tuple(r.model for r in systems.models) == tuple(models)
-            else Backend(models, threads)
+            systems.backend if same and isinstance(systems.backend, Backend) else Backend(models, threads)
         )
         plant = systems.robots
 
@@ -351,7 +353,7 @@ class Engine:
                     "motor_inertia",
                 )
             },
-            2.0 * np.pi / np.sqrt(lam),
+            linear_period(lam),
             self.backend.rnea,
             systems.dt / systems.substeps,
         )
@@ -361,7 +363,7 @@ class Engine:
     ) -> list[RunResult]:
         """Integrate the whole run and return one record per system."""
         s, law, n, nb = self.systems, self.law, self.n, self.nb
-        T, dt = s.steps + 1, s.dt
+        samples, dt = s.steps + 1, s.dt
         x = np.array(law.start(s), dtype=float)
         if x.shape != (nb, 4 * n):
             raise ConfigurationError(
@@ -388,14 +390,15 @@ class Engine:
             self.acc.load_state_dict(saved["acc"])
             self.energy.load_state_dict(saved["energy"])
             self.x0 = saved["x0"]
-            report(min(k_start, T - 1) * dt * nb)
+            report(min(k_start, samples - 1) * dt * nb)
         last_save = time.monotonic()
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            for k0 in range(k_start, T, self.chunk):
-                k1 = min(k0 + self.chunk, T)
+            for k0 in range(k_start, samples, self.chunk):
+                k1 = min(k0 + self.chunk, samples)
                 x = self._chunk(k0, k1, x, alive, plant_errors, kept)
-                report((min(k1, T - 1) - k0) * dt * nb)
-                if checkpoint is not None and k1 < T and time.monotonic() - last_save >= checkpoint.every:
+                report((min(k1, samples - 1) - k0) * dt * nb)
+                if (checkpoint is not None and k1 < samples
+                        and time.monotonic() - last_save >= checkpoint.every):
                     checkpoint.save(
                         {
                             "k": k1,
@@ -410,7 +413,8 @@ class Engine:
                         }
                     )
                     last_save = time.monotonic()
-        return [self._result(b, x, plant_errors, kept) for b in range(nb)]
+        windows, failed = law.evaluation_windows(), law.failed()
+        return [self._result(b, x, plant_errors, kept, windows, failed) for b in range(nb)]
 
     def _chunk(
         self,
@@ -422,36 +426,36 @@ class Engine:
         kept: list[tuple[FloatArray, FloatArray]],
     ) -> FloatArray:
         s, law, n = self.systems, self.law, self.n
-        T, dt, S = s.steps + 1, s.dt, s.substeps
+        samples, dt, substeps = s.steps + 1, s.dt, s.substeps
         law.prepare(k0, k1)
-        C = k1 - k0
-        XS = np.empty((C, self.nb, 4 * n))
-        TM = np.empty((C, self.nb, n))
-        if len(self._intervals) < C:  # kept from chunk to chunk
-            self._intervals = np.zeros((C, self.nb, len(INTERVAL_FIELDS) + n))
-        intervals = self._intervals[:C]
+        length = k1 - k0
+        states = np.empty((length, self.nb, 4 * n))  # the sampled plant states of the chunk
+        tau_m = np.empty((length, self.nb, n))  # the motor torque at each sample
+        if len(self._intervals) < length:  # kept from chunk to chunk
+            self._intervals = np.zeros((length, self.nb, len(INTERVAL_FIELDS) + n))
+        intervals = self._intervals[:length]
         step = self.step
         x = np.array(x)
         state = PlantState(x[:, :n], x[:, n : 2 * n], x[:, 2 * n : 3 * n], x[:, 3 * n :])  # views of x
-        for c in range(C):
+        for c in range(length):
             k = k0 + c
-            XS[c] = x
+            states[c] = x
             out = law.control(k, k * dt, state)
             if isinstance(out, Command):
                 held, stages = out
             else:
                 held, stages = out, None
-            if stages is None:
-                TM[c] = held
-                U = np.broadcast_to(held[:, None], (self.nb, 2 * S + 1, n))
+            if stages is None:  # the torque at the RK4 stage times, (nb, 2 substeps + 1, n)
+                tau_m[c] = held
+                torques = np.broadcast_to(held[:, None], (self.nb, 2 * substeps + 1, n))
             else:
-                U = held[:, None] + stages
-                TM[c] = U[:, 0]
-            if k + 1 >= T or not alive.any():
+                torques = motor_torque(held[:, None], stages)
+                tau_m[c] = torques[:, 0]
+            if k + 1 >= samples or not alive.any():
                 intervals[c] = 0.0
                 continue
             each = partial(self.energy.interval, out=intervals[c]) if self.account_energy else None
-            x[:] = step.advance(x, U, S, each)
+            x[:] = step.advance(x, torques, substeps, each)
             bad = diverged(x) & alive
             if bad.any():
                 for b in np.flatnonzero(bad).tolist():
@@ -459,17 +463,18 @@ class Engine:
                 alive &= ~bad
                 x[:] = np.where(alive[:, None], x, self.rest)
         if self.systems.keep:
-            kept.append((XS, TM))
-        q, dq, th, dth = XS[..., :n], XS[..., n : 2 * n], XS[..., 2 * n : 3 * n], XS[..., 3 * n :]
-        t = (k0 + np.arange(C)) * dt
-        self.acc.update(t, dt, q, dq, th, dth, TM, law.window, law.reference(k0, k1))
+            kept.append((states, tau_m))
+        q, dq, th, dth = (states[..., j * n : (j + 1) * n] for j in range(4))
+        t = (k0 + np.arange(length)) * dt
+        windows = law.evaluation_windows()
+        self.acc.update(t, dt, q, dq, th, dth, tau_m, windows, law.reference(k0, k1))
         if not self.account_energy:
             return x
         last = None
-        if k1 >= T:  # the run's last sample is not stepped over: its link acceleration directly
+        if k1 >= samples:  # the run's last sample is not stepped over: its link acceleration directly
             tau = spring_torque(q[-1], dq[-1], th[-1], dth[-1], self.K, self.D)
             last = self.backend.aba(np.ascontiguousarray(q[-1]), np.ascontiguousarray(dq[-1]), tau)
-        self.energy.update(t, dt, q, dq, intervals, min(k1, T - 1) - k0, law.window, last)
+        self.energy.update(t, dt, q, dq, intervals, min(k1, samples - 1) - k0, windows, last)
         return x
 
     def _result(
@@ -478,6 +483,8 @@ class Engine:
         x: FloatArray,
         plant_errors: dict[int, SeaPinError],
         kept: list[tuple[FloatArray, FloatArray]],
+        windows: FloatArray,
+        failed: dict[int, SeaPinError],
     ) -> RunResult:
         s, law, n = self.systems, self.law, self.n
         robot, model, shaping = s.robots[b], s.models[b], s.shapings[b]
@@ -494,11 +501,11 @@ class Engine:
             "lambda0": lam,
             "motor_loop_margin": margin,
         }
-        err = law.failures.get(b) or plant_errors.get(b)
+        err = failed.get(b) or plant_errors.get(b)
         if err is not None:
             status = "diverged" if isinstance(err, DivergenceError) else "failed"
             return RunResult.of_error(status, err, **common)
-        window = law.window[b]
+        window = windows[b]
         metrics = (
             self.acc.metrics(b, (float(window[0]), float(window[1]))) if np.all(np.isfinite(window)) else None
         )
@@ -506,7 +513,7 @@ class Engine:
         if metrics is None:
             status = "incomplete"
             if not np.all(np.isfinite(window)):
-                reason = getattr(law, "unfinished", lambda b: "the run ended before its evaluation window")(b)
+                reason = law.unfinished(b)
             else:
                 reason = (
                     f"evaluation window ({window[0]:.4g}, {window[1]:.4g}) s holds fewer than two "
@@ -521,17 +528,17 @@ class Engine:
                   else self.energy.report(b, metrics.window, law.cycle_period(b)))
         trajectory = None
         if s.keep:
-            XS = np.concatenate([a for a, _ in kept])[:, b]
-            TM = np.concatenate([t for _, t in kept])[:, b]
+            states = np.concatenate([a for a, _ in kept])[:, b]
+            tau_m = np.concatenate([t for _, t in kept])[:, b]
             series = self.acc.series()
-            desired = law.desired_trajectory(b) if hasattr(law, "desired_trajectory") else None
+            desired = law.desired_trajectory(b)
             trajectory = Trajectory(
-                t=np.arange(len(XS)) * s.dt,
-                q=XS[:, :n],
-                dq=XS[:, n : 2 * n],
-                theta=XS[:, 2 * n : 3 * n],
-                dtheta=XS[:, 3 * n :],
-                tau_m=TM,
+                t=np.arange(len(states)) * s.dt,
+                q=states[:, :n],
+                dq=states[:, n : 2 * n],
+                theta=states[:, 2 * n : 3 * n],
+                dtheta=states[:, 3 * n :],
+                tau_m=tau_m,
                 lambda1=series[:, b] if series is not None else np.array([]),
                 desired=desired,
             )

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._jit import jit
-from .._validation import FloatArray
+from .._validation import FloatArray, finite_or_none
 from ..dynamics import energy as en
 from ..dynamics.plant import A_AT, U_AT, U_OF_STAGE, WORK, Z_AT
 from ..dynamics.shaping import first_eigenvalue_batch
@@ -209,10 +209,6 @@ class LimitCheck:
         return out
 
 
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
-
-
 # --------------------------------------------------------------------------- accumulation
 class Accumulator:
     """Every per-run number of a batch, accumulated chunk by chunk (the engine's metrics).
@@ -381,13 +377,13 @@ class Accumulator:
                     key,
                     None,
                     tuple(self.high[key][b].tolist()),
-                    tuple(_finite_or_none(x) for x in limit[b]),
-                    _finite_or_none(self.first[key][b]),
+                    tuple(finite_or_none(x) for x in limit[b]),
+                    finite_or_none(self.first[key][b]),
                     tuple(np.flatnonzero(self.over[key][b]).tolist()),
                 )
             )
         rng = tuple(
-            None if not (np.isfinite(lo) or np.isfinite(hi)) else (_finite_or_none(lo), _finite_or_none(hi))
+            None if not (np.isfinite(lo) or np.isfinite(hi)) else (finite_or_none(lo), finite_or_none(hi))
             for lo, hi in self.joint_range
         )
         out.append(
@@ -396,7 +392,7 @@ class Accumulator:
                 tuple(self.q_low[b].tolist()),
                 tuple(self.high["q"][b].tolist()),
                 rng,
-                _finite_or_none(self.first["joint_range"][b]),
+                finite_or_none(self.first["joint_range"][b]),
                 tuple(np.flatnonzero(self.over["joint_range"][b]).tolist()),
             )
         )
@@ -404,7 +400,7 @@ class Accumulator:
 
     def amplitudes(self, b: int) -> tuple[float | None, float | None]:
         """(largest desired amplitude of the run, largest in the window) [rad], or None."""
-        return _finite_or_none(self.max_amp[b]), _finite_or_none(self.sustain_amp[b])
+        return finite_or_none(self.max_amp[b]), finite_or_none(self.sustain_amp[b])
 
     def series(self) -> FloatArray | None:
         """lambda_1(K_eff, M(q(t))) at every sample, (T, B), when kept."""

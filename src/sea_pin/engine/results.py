@@ -19,8 +19,9 @@ from .._io import json_safe
 from .._optional import import_optional
 from .._validation import FloatArray
 from ..dynamics.energy import EnergyBlock, EnergyReport
-from ..errors import ConfigurationError, SeaPinError
-from ..laws.tracking import DesiredTrajectory
+from ..dynamics.oscillator import linear_period
+from ..errors import ConfigurationError, SeaPinError, describe
+from ..laws.base import DesiredTrajectory
 from .metrics import LimitCheck, Metrics
 
 #: Run statuses: ran to the end within limits / beyond a limit / never reached its evaluation
@@ -252,7 +253,7 @@ class RunResult:
                 "reason": self.reason,
                 "lambda0": lam,
                 "f0_hz": np.sqrt(lam) / (2 * np.pi) if np.isfinite(lam) else None,
-                "period": 2 * np.pi / np.sqrt(lam) if np.isfinite(lam) else None,
+                "period": linear_period(lam) if np.isfinite(lam) else None,
                 **metrics,
                 "motor_loop_margin": min(margin) if margin else None,
                 "motor_loop_margin_per_joint": margin,
@@ -294,7 +295,7 @@ class RunResult:
             error: What stopped the run (its text becomes the ``reason``).
             common: ``robot``, ``law``, ``stiffness``, ``lambda0`` and ``motor_loop_margin``.
         """
-        return cls(status=status, reason=f"{type(error).__name__}: {error}", metrics=None, limits=(),
+        return cls(status=status, reason=describe(error), metrics=None, limits=(),
                    phases=(), max_amplitude=None, sustain_amplitude=None, final_state=np.array([]),
                    error=error, **common)
 

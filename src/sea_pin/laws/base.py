@@ -1,13 +1,25 @@
 """The controller interface: what a closed-loop law gives the engine and what it gets.
 
-The engine (:func:`sea_pin.engine.simulate`) integrates the plant of a batch of B systems
+The engine (:func:`sea_pin.engine.simulate`) integrates the plant of a batch of nb systems
 (eq. 13-15) and, at every controller sample t_k = k dt, hands the law the sampled state; the
 law returns the motor torque to hold until the next sample, optionally plus a feed-forward
 that varies within the sample (its values at the integrator's stage times). A law also
 carries its own state and events (phase switches, triggers, failures) and may tell the
 engine what to measure against (a reference motion, the evaluation window, lambda0).
 
-Arrays have a leading batch axis (B, one row per system) and joints last (n).
+Arrays have a leading batch axis (nb, one row per system) and joints last (n).
+
+The contract is :class:`Controller`, an abstract base class that lists every hook the engine
+calls, in the order of a run: :meth:`~Controller.start` (bind to the batch, initial states),
+then per time chunk :meth:`~Controller.prepare`, :meth:`~Controller.control` at every sample,
+:meth:`~Controller.reference`, :meth:`~Controller.evaluation_windows` and
+:meth:`~Controller.failed`; at the end, per system, :meth:`~Controller.phases`,
+:meth:`~Controller.info`, :meth:`~Controller.cycle_period`, :meth:`~Controller.unfinished` and
+:meth:`~Controller.desired_trajectory`; and :meth:`~Controller.state_dict` /
+:meth:`~Controller.load_state_dict` for checkpoints. The engine reads nothing else of a law.
+The types both sides see are defined here too: :class:`Systems` (the batch, with the
+:class:`RigidBodyBackend` a law computes Pinocchio terms through), :class:`PlantState`,
+:class:`Command`, :class:`Reference` and :class:`DesiredTrajectory`.
 
 A new law subclasses :class:`Controller` and implements :meth:`Controller.control`; everything
 else has a default (start at rest at q*, theta*; evaluate the whole run; no reference)::
@@ -19,8 +31,9 @@ else has a default (start at rest at q*, theta*; evaluate the whole run; no refe
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, NamedTuple, Protocol
 
@@ -57,7 +70,7 @@ class LawSettings(Protocol):
 
 
 class PlantState(NamedTuple):
-    """The plant state sampled at t_k; each field (B, n) [rad, rad/s]."""
+    """The plant state sampled at t_k; each field (nb, n) [rad, rad/s]."""
 
     q: FloatArray
     dq: FloatArray
@@ -68,26 +81,74 @@ class PlantState(NamedTuple):
 class Command(NamedTuple):
     """A law's output for one sample."""
 
-    #: Torque held over the sample period [Nm], (B, n).
+    #: Torque held over the sample period [Nm], (nb, n).
     held: FloatArray
     #: Feed-forward added at the plant's RK4 stage times t_k + j dt / (2 m), j = 0 .. 2m
-    #: (m = substeps), shape (B, 2m + 1, n); ``None`` = nothing added.
+    #: (m = substeps), shape (nb, 2m + 1, n); ``None`` = nothing added.
     stages: FloatArray | None = None
 
 
 class Reference(NamedTuple):
-    """What the measured motion is compared with, at the samples of a chunk; (C, B, n) each."""
+    """What the measured motion is compared with, at the samples of a chunk; (C, nb, n) each."""
 
     #: Desired link positions q_d [rad] (tracking error, and K_d = lambda0 M(q_d) of beta).
     q: FloatArray
     #: Desired motor positions theta_d [rad] (tracking error), or ``None``.
     theta: FloatArray | None = None
-    #: Desired oscillation amplitude [rad], (C, B), or ``None``.
+    #: Desired oscillation amplitude [rad], (C, nb), or ``None``.
     amplitude: FloatArray | None = None
 
 
+class RigidBodyBackend(Protocol):
+    """The Pinocchio terms a law may evaluate for its (nominal) models, batched over the systems.
+
+    :class:`sea_pin.engine.backend.Backend` implements it (with one ``rneaInParallel`` call per
+    distinct model); arrays have the joints last and any leading shape.
+    """
+
+    def rnea(
+        self, q: FloatArray, v: FloatArray, a: FloatArray, systems: np.ndarray | None = None
+    ) -> FloatArray:
+        """Inverse dynamics M(q) a + c(q, v) + g(q) [Nm], shape of ``q``.
+
+        ``systems`` gives the system of each row of the axis before the joints when the
+        models differ (default: that axis is the system axis, length nb).
+        """
+
+    def mass(self, q: FloatArray, systems: np.ndarray | None = None) -> FloatArray:
+        """Mass matrices M(q) [kg m^2], shape ``q.shape + (n,)`` (``systems`` as :meth:`rnea`)."""
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """Desired link and motor signals on the controller's sample grid (T samples), one system.
+
+    Arrays have shape (T, n) unless noted; ``t``, ``amplitude`` (the envelope max_i a_i) and
+    ``trigger_amplitude`` (what the amplitude trigger compared, NaN at t = 0) are (T,).
+    """
+
+    t: FloatArray
+    q_d: FloatArray
+    dq_d: FloatArray
+    ddq_d: FloatArray
+    dddq_d: FloatArray
+    tau_d: FloatArray
+    dtau_d: FloatArray
+    theta_d: FloatArray
+    dtheta_d: FloatArray
+    ddtheta_d: FloatArray
+    xi: FloatArray
+    dxi: FloatArray
+    amplitude: FloatArray
+    phase_index: np.ndarray
+    trigger_amplitude: FloatArray | None = None
+    phase_spans: list[tuple[str, float, float]] = field(default_factory=list)
+    lambda0: float = float("nan")
+    ramp: float = 0.0
+
+
 class _Stacked:
-    """A per-joint SEA parameter of every nominal model, stacked (B, n); computed once."""
+    """A per-joint SEA parameter of every nominal model, stacked (nb, n); computed once."""
 
     def __init__(self, parameter: str, doc: str) -> None:
         self.parameter, self.__doc__ = parameter, doc
@@ -115,8 +176,7 @@ class Systems:
         dt: Controller sample period [s].
         substeps: Plant RK4 steps per sample.
         steps: Samples after the first (the run has steps + 1 samples).
-        backend: Pinocchio calls for the law's (nominal) models
-            (:class:`sea_pin.engine.backend.Backend`).
+        backend: Pinocchio calls for the law's (nominal) models (:class:`RigidBodyBackend`).
         setup_errors: Systems that cannot run, with the reason.
         keep: Whether the run keeps its time series (laws then record theirs too).
     """
@@ -127,13 +187,13 @@ class Systems:
     dt: float
     substeps: int
     steps: int
-    backend: Any
+    backend: RigidBodyBackend
     setup_errors: dict[int, SeaPinError]
     keep: bool = False
 
     @property
     def nb(self) -> int:
-        """Number of systems B."""
+        """Number of systems nb."""
         return len(self.robots)
 
     @property
@@ -146,26 +206,26 @@ class Systems:
         """Time of the last sample [s]."""
         return self.steps * self.dt
 
-    K = _Stacked("stiffness", "Nominal spring stiffness [Nm/rad], (B, n).")
-    D = _Stacked("damping", "Nominal spring damping [Nms/rad], (B, n).")
-    B = _Stacked("motor_inertia", "Nominal motor inertia [kg m^2], (B, n).")
-    kp = _Stacked("kp", "Motor PD stiffness K_P [Nm/rad], (B, n).")
-    kd = _Stacked("kd", "Motor PD damping K_D [Nms/rad], (B, n).")
-    q_star = _Stacked("q_star", "Rest configurations q* [rad], (B, n).")
+    K = _Stacked("stiffness", "Nominal spring stiffness [Nm/rad], (nb, n).")
+    D = _Stacked("damping", "Nominal spring damping [Nms/rad], (nb, n).")
+    B = _Stacked("motor_inertia", "Nominal motor inertia [kg m^2], (nb, n).")
+    kp = _Stacked("kp", "Motor PD stiffness K_P [Nm/rad], (nb, n).")
+    kd = _Stacked("kd", "Motor PD damping K_D [Nms/rad], (nb, n).")
+    q_star = _Stacked("q_star", "Rest configurations q* [rad], (nb, n).")
 
     @cached_property
     def theta_star(self) -> FloatArray:
-        """Motor positions holding q* against gravity (nominal model) [rad], (B, n)."""
+        """Motor positions holding q* against gravity (nominal model) [rad], (nb, n)."""
         return np.stack([r.theta_star() for r in self.models])
 
     @cached_property
     def holding_torque(self) -> FloatArray:
-        """Static motor torque g(q*) = K (theta* - q*) [Nm], (B, n)."""
+        """Static motor torque g(q*) = K (theta* - q*) [Nm], (nb, n)."""
         return np.stack([r.gravity(r.q_star) for r in self.models])
 
     @cached_property
     def lambda0(self) -> FloatArray:
-        """One-mode eigenvalue of each system [1/s^2] (NaN where shaping failed), (B,)."""
+        """One-mode eigenvalue of each system [1/s^2] (NaN where shaping failed), (nb,)."""
         return np.array([np.nan if s is None else s.lambda0 for s in self.shapings])
 
     @staticmethod
@@ -184,16 +244,14 @@ class Systems:
         return tuple(out), errors
 
 
-class Controller:
-    """Base class of closed-loop laws (see the module docstring).
+class Controller(ABC):
+    """Base class of closed-loop laws: every hook the engine calls (see the module docstring).
 
-    Subclasses implement :meth:`control` and may override :meth:`start` (initial state and
-    set-up), :meth:`prepare` (work for a whole chunk of samples at once), :meth:`reference`,
-    and the checkpoint pair :meth:`state_dict` / :meth:`load_state_dict`.
-
-    After :meth:`start`, ``self.systems`` is the batch, ``self.window`` the evaluation window
-    per system ((B, 2) [s], NaN until known) and ``self.failures`` the systems the law gave up
-    on, with the reason (the engine stops them and records the error).
+    Subclasses implement :meth:`control` and may override any other hook. After :meth:`start`,
+    ``self.systems`` is the batch. The defaults keep the evaluation window of every system in
+    ``self.window`` ((nb, 2) [s], NaN until known) and the systems the law gave up on in
+    ``self.failures`` (index -> error); laws may write both, but the engine reads them only
+    through :meth:`evaluation_windows` and :meth:`failed`.
     """
 
     #: Short name recorded in results.
@@ -204,7 +262,7 @@ class Controller:
     failures: dict[int, SeaPinError]
 
     def start(self, systems: Systems) -> FloatArray:
-        """Bind to a batch and return the plant's initial states x0 (B, 4n).
+        """Bind to a batch and return the plant's initial states x0 (nb, 4n).
 
         The default starts every system at rest at (q*, 0, theta*, 0) and evaluates the whole
         run. Overrides call ``super().start(systems)`` first.
@@ -217,25 +275,41 @@ class Controller:
 
     def prepare(self, k0: int, k1: int) -> None:
         """Called before samples k0 .. k1 - 1 are controlled (one time chunk); default nothing."""
+        return None
 
+    @abstractmethod
     def control(self, k: int, t: float, state: PlantState) -> FloatArray | Command:
         """Motor torque for sample k at time t [s] from the sampled state.
 
         Returns:
-            The torque to hold [Nm], (B, n), or a :class:`Command` with a stage feed-forward.
+            The torque to hold [Nm], (nb, n), or a :class:`Command` with a stage feed-forward.
         """
-        raise NotImplementedError(f"{type(self).__name__} must implement control(k, t, state)")
 
     def reference(self, k0: int, k1: int) -> Reference | None:
         """The reference motion at samples k0 .. k1 - 1, or ``None`` (default)."""
         return None
+
+    def evaluation_windows(self) -> FloatArray:
+        """The evaluation window (t1, t2) [s] of every system as known so far, (nb, 2), NaN where not yet.
+
+        Called after every chunk (the metrics integrate over it) and at the end. The default
+        returns a copy of ``self.window``.
+        """
+        return np.array(self.window, dtype=float)
+
+    def failed(self) -> dict[int, SeaPinError]:
+        """The systems the law gave up on so far, with the reason (the engine records the error).
+
+        The default returns a copy of ``self.failures``.
+        """
+        return dict(self.failures)
 
     def phases(self, b: int) -> list[tuple[str, float, float]]:
         """(name, start, end) of the phases system b went through; default one "run" phase."""
         return [("run", 0.0, self.systems.t_end)]
 
     def info(self, b: int) -> dict[str, Any]:
-        """Law-specific numbers of system b for the run's summary (JSON-safe); default none."""
+        """What the law measured or chose for system b, for the run's summary (JSON-safe); default none."""
         return {}
 
     def cycle_period(self, b: int) -> float | None:
@@ -244,6 +318,14 @@ class Controller:
         The energy report divides the window's work by it (``*_per_cycle``); ``None`` means the
         linear period 2 pi / sqrt(lambda0), which is the paper's generator's own.
         """
+        return None
+
+    def unfinished(self, b: int) -> str:
+        """Why system b never got a complete evaluation window (its run's ``reason``)."""
+        return "the run ended before its evaluation window"
+
+    def desired_trajectory(self, b: int) -> DesiredTrajectory | None:
+        """System b's desired trajectory over the whole run (runs that keep time series), or ``None``."""
         return None
 
     def state_dict(self) -> dict[str, Any]:

@@ -157,7 +157,7 @@ class Seed:
 
 # ----------------------------------------------------------------------------- divergence
 def generator_diverged(e: FloatArray, de: FloatArray) -> np.ndarray:
-    """Per system of (B, n) arrays: some |q_d - q*| or |dq_d| >= DIVERGENCE_BOUND, or non-finite.
+    """Per system of (nb, n) arrays: some |q_d - q*| or |dq_d| >= DIVERGENCE_BOUND, or non-finite.
 
     A bound rather than overflow, so that every way of integrating the generator stops at
     the same step.
@@ -177,7 +177,7 @@ def generator_divergence(t: float, q_d: FloatArray) -> GeneratorDivergenceError:
 
 # ----------------------------------------------------------------------------- the generator
 class LinkChunk(NamedTuple):
-    """Desired link motion over a chunk of G samples of a batch, (G, B, n) unless noted."""
+    """Desired link motion over a chunk of G samples of a batch, (G, nb, n) unless noted."""
 
     #: q_d at the samples [rad].
     q: FloatArray
@@ -189,7 +189,7 @@ class LinkChunk(NamedTuple):
     dddq: FloatArray
     #: Fourth derivative [rad/s^4] (only where the filter needs d^2 tau_d/dt^2), or ``None``.
     ddddq: FloatArray | None
-    #: The desired motion at the RK4 stages of the steps *into* each sample, (G, m, 4, B, n).
+    #: The desired motion at the RK4 stages of the steps *into* each sample, (G, m, 4, nb, n).
     stage_q: FloatArray
     #: Its velocity at those stages.
     stage_dq: FloatArray
@@ -199,11 +199,11 @@ class LinkChunk(NamedTuple):
     xi: FloatArray
     #: Its rate [1/s].
     dxi: FloatArray
-    #: Envelope amplitude max_i a_i at the samples [rad], (G, B).
+    #: Envelope amplitude max_i a_i at the samples [rad], (G, nb).
     amplitude: FloatArray
-    #: What the amplitude trigger compared (NaN where nothing), (G, B).
+    #: What the amplitude trigger compared (NaN where nothing), (G, nb).
     trigger: FloatArray
-    #: Phase index at the samples, (G, B).
+    #: Phase index at the samples, (G, nb).
     phase: np.ndarray
 
 
@@ -250,7 +250,7 @@ class LinkGenerator:
         self.omega0 = np.sqrt(self.lambda0)
         self.q_star = np.stack([r.q_star for r in self.models])
         self.K_eff = np.stack([s.K_eff if s is not None else np.eye(n) for s in self.shapings])
-        #: (q_d - q*, dq_d) of every system, (B, 2, n).
+        #: (q_d - q*, dq_d) of every system, (nb, 2, n).
         self.E = np.zeros((nb, 2, n))
         for b, s in enumerate(self.shapings):
             if s is None:
@@ -278,7 +278,7 @@ class LinkGenerator:
     def derivatives(
         self, e: FloatArray, de: FloatArray, xi: FloatArray, dxi: FloatArray, ddxi: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-        """(ddq_d, dddq_d, ddddq_d or None) at samples (..., B, n) from (e, de) and xi(t)."""
+        """(ddq_d, dddq_d, ddddq_d or None) at samples (..., nb, n) from (e, de) and xi(t)."""
         lam, w = self.lambda0[:, None], self.omega0[:, None]
         if not self.general:
             dde = acceleration(e, de, xi, w, lam)
@@ -296,7 +296,7 @@ class LinkGenerator:
         return dde, ddde, None
 
     def amplitude(self, e: FloatArray, de: FloatArray, xi: FloatArray) -> FloatArray:
-        """Envelope amplitude max_i a_i [rad] at samples (..., B) (:func:`envelope_amplitude`).
+        """Envelope amplitude max_i a_i [rad] at samples (..., nb) (:func:`envelope_amplitude`).
 
         At the current xi for equal xi; SPEC §3's a_i (xi = 0) for per-mode xi.
         """
@@ -344,7 +344,7 @@ class LinkGenerator:
         if not (t >= sched.steady_after and sched.switches == self._steady_switches):
             h = self.dt / self.m
             times = np.array([t + s * h + c * h for s in range(self.m) for c in (0.0, 0.5, 1.0)])
-            key = np.ascontiguousarray(sched.xi(times)[0][..., 0].T)  # (B, 3m)
+            key = np.ascontiguousarray(sched.xi(times)[0][..., 0].T)  # (nb, 3m)
             changed = np.flatnonzero(np.any(key != self._key, axis=1))
             if changed.size:
                 self._maps(changed, key[changed])
@@ -353,7 +353,7 @@ class LinkGenerator:
         return self._G
 
     def _step_general(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Advance (e, e') by m RK4 substeps of the per-mode dynamics; stage values (m, 4, B, n)."""
+        """Advance (e, e') by m RK4 substeps of the per-mode dynamics; stage values (m, 4, nb, n)."""
         h = self.dt / self.m
         sq = np.empty((self.m, 4, self.nb, self.n))
         sv = np.empty_like(sq)
@@ -388,7 +388,7 @@ class LinkGenerator:
 
     # ------------------------------------------------------------------ chunks
     def initial(self) -> tuple[FloatArray, FloatArray]:
-        """(e, de) at t = 0, (B, n) each."""
+        """(e, de) at t = 0, (nb, n) each."""
         return self.E[:, 0].copy(), self.E[:, 1].copy()
 
     def advance(self, k0: int, G: int) -> LinkChunk:
@@ -448,7 +448,7 @@ class LinkGenerator:
             else:
                 XI[c], DXI[c], DDXI[c] = sched.xi(t1)
         qs = self.q_star
-        if maps is not None:  # the stage values through the sample maps, (G, m, 4, B, n) each
+        if maps is not None:  # the stage values through the sample maps, (G, m, 4, nb, n) each
             stage = np.empty((3, G, m, 4, nb, n))
             _stage_values(maps, starts, qs, stage)
             sq, sv, sa = stage
@@ -503,8 +503,8 @@ def _stage_values(maps, starts, q_star, out):  # pragma: no cover (compiled)
     """(q_d, dq_d, ddq_d) at the RK4 stages of a chunk from the sample maps and the start states.
 
     out[f, c, s, j, b] = maps[c, b, s, j, f, 0] e_c + maps[c, b, s, j, f, 1] de_c (plus q* for
-    f = 0: positions), with (e_c, de_c) = starts[c, b]; maps (G, B, m, 4, 3, 2), starts
-    (G, B, 2, n), out (3, G, m, 4, B, n).
+    f = 0: positions), with (e_c, de_c) = starts[c, b]; maps (G, nb, m, 4, 3, 2), starts
+    (G, nb, 2, n), out (3, G, m, 4, nb, n).
     """
     G, nb, m = maps.shape[0], maps.shape[1], maps.shape[2]
     n = starts.shape[3]
@@ -523,7 +523,7 @@ def _stage_values(maps, starts, q_star, out):  # pragma: no cover (compiled)
 @jit
 @no_type_check
 def _apply_maps(P, E):  # pragma: no cover (compiled)
-    """(e, de) after one sample, P[b] @ E[b] per system: P (B, 2, 2), E (B, 2, n); a new array."""
+    """(e, de) after one sample, P[b] @ E[b] per system: P (nb, 2, 2), E (nb, 2, n); a new array."""
     nb, _, n = E.shape
     out = np.empty((nb, 2, n))
     for b in range(nb):

@@ -14,7 +14,7 @@ joints with D_i = 0 are algebraic (delta_i = tau_d,i / K_i). Differentiating the
 the exact motor velocity and acceleration (:meth:`MotorFilter.motor_trajectory`), which need
 d tau_d/dt (and d^2 tau_d/dt^2 for D = 0 joints): :func:`torque_rates`.
 
-Everything works on a batch of systems (leading axis B, joints last) and on whole chunks of
+Everything works on a batch of systems (leading axis nb, joints last) and on whole chunks of
 samples at once, through the engine's Pinocchio backend.
 """
 
@@ -55,7 +55,7 @@ def _central(rnea: Any, s: FloatArray, path: Any) -> FloatArray:
 
 
 def _along(x: FloatArray, o: FloatArray, dx: FloatArray) -> FloatArray:
-    """Rows x and x + o dx stacked, (1 + len(o), ..., B, n), for x, dx (..., B, n), o (R, ..., B, 1)."""
+    """Rows x and x + o dx stacked, (1 + len(o), ..., nb, n), for x, dx (..., nb, n), o (R, ..., nb, 1)."""
     out = np.empty((1 + len(o),) + x.shape)
     _along_rows(x.reshape(-1, x.shape[-1]), o.reshape(len(o), -1), dx.reshape(-1, x.shape[-1]),
                 out.reshape(1 + len(o), -1, x.shape[-1]))
@@ -86,7 +86,7 @@ def torque_rates(
     dddq: FloatArray,
     ddddq: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    r"""tau_d, d tau_d/dt and (with ``ddddq``) d^2 tau_d/dt^2 at samples (..., B, n) [Nm, Nm/s, Nm/s^2].
+    r"""tau_d, d tau_d/dt and (with ``ddddq``) d^2 tau_d/dt^2 at samples (..., nb, n) [Nm, Nm/s, Nm/s^2].
 
     tau_d = RNEA(q_d, dq_d, ddq_d) (eq. 18). Its time derivatives are derivatives of
     s -> RNEA(path(s)) at s = 0 along the Taylor path of the desired motion, from batched RNEA
@@ -101,16 +101,16 @@ def torque_rates(
       ~(s sqrt(lambda0))^6, rounding ~1e-16 / (s sqrt(lambda0))^2, both below 1e-11.
 
     Args:
-        rnea: ``rnea(q, v, a)`` over (..., B, n) arrays (the backend's).
-        omega0: sqrt(lambda0) per system [rad/s], (B,); sets a floor on the step at rest.
-        q: Desired link positions q_d [rad], (..., B, n).
+        rnea: ``rnea(q, v, a)`` over (..., nb, n) arrays (the backend's).
+        omega0: sqrt(lambda0) per system [rad/s], (nb,); sets a floor on the step at rest.
+        q: Desired link positions q_d [rad], (..., nb, n).
         dq: Their first derivative [rad/s].
         ddq: Second derivative [rad/s^2].
         dddq: Third derivative [rad/s^3].
         ddddq: Fourth derivative [rad/s^4], or ``None`` (then no d^2 tau_d/dt^2).
     """
-    scale = np.maximum(np.max(np.abs(dq), axis=-1), 1e-3 * omega0)  # (..., B)
-    s = (FD_STEP / scale)[..., None]  # (..., B, 1)
+    scale = np.maximum(np.max(np.abs(dq), axis=-1), 1e-3 * omega0)  # (..., nb)
+    s = (FD_STEP / scale)[..., None]  # (..., nb, 1)
 
     def line(o: FloatArray) -> tuple[FloatArray, ...]:
         return _along(q, o, dq), _along(dq, o, ddq), _along(ddq, o, dddq)
@@ -139,8 +139,8 @@ class MotorFilter:
     """The motor filter of a batch of systems.
 
     Args:
-        K: Nominal spring stiffness [Nm/rad], (B, n).
-        D: Nominal spring damping [Nms/rad], (B, n); which joints have D = 0 must be the same
+        K: Nominal spring stiffness [Nm/rad], (nb, n).
+        D: Nominal spring damping [Nms/rad], (nb, n); which joints have D = 0 must be the same
             for every system of the batch.
     """
 
@@ -169,7 +169,7 @@ class MotorFilter:
         return (tau[..., self.dynamic] - self.K_dyn * delta_dyn) / self.D_dyn
 
     def initial_delta(self, tau: FloatArray) -> FloatArray:
-        """Quasi-static start delta(0) = K^-1 tau_d(0) of the dynamic joints, (B, n_dyn)."""
+        """Quasi-static start delta(0) = K^-1 tau_d(0) of the dynamic joints, (nb, n_dyn)."""
         return tau[..., self.dynamic] / self.K_dyn
 
     def integrate(self, delta0: FloatArray, tau_stages: FloatArray, h: float) -> FloatArray:
@@ -182,12 +182,12 @@ class MotorFilter:
         depend on how a run is cut into chunks.
 
         Args:
-            delta0: State before the first step, (B, n_dyn).
-            tau_stages: tau_d at the four RK4 stages of every step, (N, 4, B, n).
+            delta0: State before the first step, (nb, n_dyn).
+            tau_stages: tau_d at the four RK4 stages of every step, (N, 4, nb, n).
             h: Step [s].
 
         Returns:
-            The state after each step, (N, B, n_dyn).
+            The state after each step, (N, nb, n_dyn).
         """
         zero = np.zeros(tau_stages.shape[2:])
         R = rk4_step(np.ones_like(delta0), h, lambda j, d: self.delta_rate(d, zero))
@@ -213,7 +213,7 @@ class MotorFilter:
         dtau: FloatArray,
         ddtau: FloatArray | None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """theta_d, dtheta_d, ddtheta_d from the filter state and the desired torque (..., B, n).
+        """theta_d, dtheta_d, ddtheta_d from the filter state and the desired torque (..., nb, n).
 
         ``ddtau`` (second derivative of tau_d) is needed only for joints with D = 0.
         """

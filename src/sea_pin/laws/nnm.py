@@ -58,10 +58,10 @@ from .._validation import FloatArray, frozen, reject_unknown
 from ..dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, NnmSettings, brake_orbit, nnm_family
 from ..dynamics.rk4 import STAGE_TIMES
 from ..errors import ConfigurationError, ParameterError, SeaPinError
-from .base import LawSettings, Systems
+from .base import DesiredTrajectory, LawSettings, Systems
 from .generator import LinkChunk
 from .paper import evaluation_window
-from .tracking import DesiredTrajectory, FilteredTracking
+from .tracking import FilteredTracking
 
 if TYPE_CHECKING:
     from ..dynamics.model import SeaRobot
@@ -855,7 +855,7 @@ def from_experiment(experiment: LawSettings) -> NnmLaw:
                 "schedule's excite phase an until_amplitude (sea-pin simulate --amplitude A)")
     sustain = opts.get("sustain_periods")
     if sustain is None:
-        phase = next((p for p in schedule.phases if p.name == "sustain"), None)
+        phase = schedule.phase("sustain")
         given = None if phase is None else phase.periods
         sustain = DEFAULT_SUSTAIN_PERIODS if given is None else given
     try:

@@ -15,9 +15,9 @@ import numpy as np
 from .._validation import FloatArray
 from ..dynamics.schedule import DampingSchedule, Phase
 from ..errors import ConfigurationError, SeaPinError
-from .base import Systems
+from .base import DesiredTrajectory, Systems
 from .generator import LinkChunk, LinkGenerator, Seed
-from .tracking import DesiredTrajectory, FilteredTracking
+from .tracking import FilteredTracking
 
 
 def sustain_end(
@@ -77,11 +77,10 @@ class PaperLaw(FilteredTracking):
         self.plain = plain
         self.schedule = schedule or DampingSchedule.excite_sustain_stop()
         self.seed = seed or Seed()
-        names = [p.name for p in self.schedule.phases]
-        self.sustain_k = names.index("sustain") if "sustain" in names else None
+        self.sustain_k = self.schedule.index("sustain")
         if self.sustain_k is not None:
             p = self.schedule.phases[self.sustain_k]
-            if self.sustain_k + 1 < len(names) and p.duration is None and p.periods is None:
+            if self.sustain_k + 1 < len(self.schedule.phases) and p.duration is None and p.periods is None:
                 raise ConfigurationError(
                     f"the sustain phase '{p.name}' is followed by another phase but has no duration or "
                     "periods: the evaluation window needs its length; give it `periods` or `duration`"

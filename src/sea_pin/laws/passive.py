@@ -76,7 +76,7 @@ class SetpointPD(Controller):
     """Motor PD towards a set-point trajectory theta_r(t) (the feedback of eq. 19) plus g(q*).
 
     Args:
-        setpoint: theta_r [rad]: a function of time returning (n,) or (B, n), or a constant.
+        setpoint: theta_r [rad]: a function of time returning (n,) or (nb, n), or a constant.
         velocity: dtheta_r [rad/s], the same kinds; default 0.
     """
 

@@ -36,21 +36,14 @@ def feedforward(motor_inertia: FloatArray, ddtheta_d: FloatArray, tau_v: FloatAr
     return motor_inertia * ddtheta_d + tau_v
 
 
-def motor_torque(
-    kp: FloatArray,
-    kd: FloatArray,
-    motor_inertia: FloatArray,
-    theta: FloatArray,
-    dtheta: FloatArray,
-    theta_d: FloatArray,
-    dtheta_d: FloatArray,
-    ddtheta_d: FloatArray,
-    tau_v: FloatArray,
-) -> FloatArray:
-    """Motor torque tau_m [Nm] of eq. (19): feedback plus feed-forward."""
-    return pd_feedback(kp, kd, theta, dtheta, theta_d, dtheta_d) + feedforward(
-        motor_inertia, ddtheta_d, tau_v
-    )
+def motor_torque(feedback: FloatArray, feedforward: FloatArray) -> FloatArray:
+    """Motor torque tau_m [Nm] of eq. (19): the feedback (:func:`pd_feedback`) plus the feed-forward.
+
+    The engine applies it to a law's :class:`~sea_pin.laws.base.Command`: the feedback held
+    over the sample, shape (nb, 1, n), plus the feed-forward B ddtheta_d + tau_v
+    (:func:`feedforward`) at the RK4 stage times, (nb, 2m + 1, n).
+    """
+    return feedback + feedforward
 
 
 #: Feed-forward modes of the sampled controller (see :func:`stage_feedforward` and

@@ -66,7 +66,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector, did_you_mean
+from .._validation import FloatArray, as_scalar, as_vector, finite_or_none, reject_unknown
+from ..dynamics.oscillator import linear_period
 from ..dynamics.schedule import smoothstep5
 from ..dynamics.shaping import Shaping
 from ..errors import ConfigurationError, ParameterError
@@ -241,7 +242,7 @@ def set_point(level_from: FloatArray, level_to: FloatArray, t_switch: FloatArray
     """Position along the mode [rad] and its rate [rad/s] of a set-point moving from one level to another.
 
     The quintic ramp (:func:`~sea_pin.dynamics.schedule.smoothstep5`) over ``switch_time``
-    from ``t_switch``; arrays (B,).
+    from ``t_switch``; arrays (nb,).
     """
     s, ds, _ = smoothstep5((t - t_switch) / switch_time)
     span = level_to - level_from
@@ -330,7 +331,7 @@ class ThresholdLaw(Controller):
         self.a_max = (np.full(nb, self.max_switch_amplitude) if self.max_switch_amplitude is not None
                       else s_target)
         lam = np.where(np.isfinite(systems.lambda0), systems.lambda0, 1.0)
-        self.period0 = 2.0 * np.pi / np.sqrt(lam)
+        self.period0 = linear_period(lam)
         self.T_s = np.full(nb, self.switch_time) if self.switch_time is not None else 0.25 * self.period0
         self._q_star, self._theta_star = systems.q_star, systems.theta_star
         self._kp, self._kd, self._hold, self._K = systems.kp, systems.kd, systems.holding_torque, K
@@ -503,7 +504,7 @@ class ThresholdLaw(Controller):
     def cycle_period(self, b: int) -> float | None:
         """The measured period the evaluation window is made of [s] (the energy report's cycle)."""
         period = float(self.window_period[b])
-        return period if np.isfinite(period) else None
+        return finite_or_none(period)
 
     def info(self, b: int) -> dict[str, Any]:
         """The law's settings and what its outer loop measured for system b."""
@@ -522,10 +523,9 @@ class ThresholdLaw(Controller):
             "gains": list(self.gains),
             "switches": len(self.switch_times[b]),
             "turning_points": len(t),
-            "reach_time": float(self.t_reached[b]) if np.isfinite(self.t_reached[b]) else None,
-            "settle_time": float(self.t_sustain[b]) if np.isfinite(self.t_sustain[b]) else None,
-            "measured_period": (float(self.measured_period[b]) if np.isfinite(self.measured_period[b])
-                                else None),
+            "reach_time": finite_or_none(self.t_reached[b]),
+            "settle_time": finite_or_none(self.t_sustain[b]),
+            "measured_period": finite_or_none(self.measured_period[b]),
             "window_amplitude_error": (float(period_amplitude(per) / self.amplitude - 1.0) if inside.any()
                                        else None),
             "window_amplitude_change": float(np.max(change)) if len(change) else None,
@@ -541,15 +541,8 @@ class ThresholdLaw(Controller):
 
 
 def _positive(value: Any, name: str, unit: str, zero: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        x = float("nan")
-    if isinstance(value, bool) or not np.isfinite(x) or x < 0 or (x == 0 and not zero):
-        what = "non-negative" if zero else "positive"
-        raise ConfigurationError(f"threshold law: {name}={value!r} must be a {what} number"
-                                 + (f" [{unit}]" if unit else ""))
-    return x
+    return as_scalar(value, f"threshold law: {name}", positive=True, allow_zero=zero, unit=unit,
+                     error=ConfigurationError)
 
 
 def from_experiment(experiment: LawSettings) -> ThresholdLaw:
@@ -567,14 +560,10 @@ def from_experiment(experiment: LawSettings) -> ThresholdLaw:
         ConfigurationError: Unknown options, or a schedule without the amplitude.
     """
     opts = dict(experiment.law_options)
-    bad = sorted(set(opts) - set(OPTIONS))
-    if bad:
-        hints = [f"'{k}'{did_you_mean(k, OPTIONS)}" for k in bad]
-        raise ConfigurationError(f"[law_options] of the threshold law: unknown key(s) {', '.join(hints)}; "
-                                 f"known: {sorted(OPTIONS)}")
+    reject_unknown(opts, OPTIONS, "[law_options] of the threshold law", what="option",
+                   error=ConfigurationError)
     schedule = experiment.resolved_schedule()
-    names = [p.name for p in schedule.phases]
-    excite = schedule.phases[names.index("excite")] if "excite" in names else schedule.phases[0]
+    excite = schedule.phases[schedule.excite_index() or 0]
     amplitude = opts.pop("amplitude", excite.until_amplitude)
     if amplitude is None:
         raise ConfigurationError(
@@ -582,15 +571,15 @@ def from_experiment(experiment: LawSettings) -> ThresholdLaw:
             "excite phase's until_amplitude (CLI: --amplitude A)")
     sustain_periods: float | None = None
     stop = False
-    if "sustain" in names:
-        k = names.index("sustain")
+    k = schedule.index("sustain")
+    if k is not None:
         p = schedule.phases[k]
         if p.duration is not None:
             raise ConfigurationError(
                 f"the threshold law measures its period, so its sustain phase is given in periods; got "
                 f"duration={p.duration} s: write periods = N instead")
         sustain_periods = p.periods
-        stop = k + 1 < len(names) and sustain_periods is not None
+        stop = k + 1 < len(schedule.phases) and sustain_periods is not None
     direction = opts.pop("direction", None)
     if isinstance(direction, str):
         if not direction.startswith("mode") or not direction[4:].isdigit():

@@ -10,7 +10,7 @@ state (q_d, dq_d, theta_d, dtheta_d)(0), so no transient is excited at t = 0 (SP
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from abc import abstractmethod
 from typing import Any
 
 import numpy as np
@@ -30,57 +30,10 @@ from .pd import (
     stage_feedforward,
 )
 
-#: Desired signals kept per sample (rows (samples, B, n) unless noted).
-SIGNALS = (
-    "q_d",
-    "dq_d",
-    "ddq_d",
-    "dddq_d",
-    "tau_d",
-    "dtau_d",
-    "theta_d",
-    "dtheta_d",
-    "ddtheta_d",
-    "ff",
-    "xi",
-    "dxi",
-    "amplitude",
-    "trigger_amplitude",
-    "phase_index",
-)
-
 #: Largest number of system-substeps (samples x substeps x systems) of desired motion generated
 #: in one block: its RK4-stage arrays take ~50 float64 per system-substep and joint, so a block
 #: stays within ~13 MiB per joint however fine the filter's substeps (h K/D <= 0.5) are.
 GENERATE_BLOCK = 1 << 15
-
-
-@dataclass(frozen=True)
-class DesiredTrajectory:
-    """Desired link and motor signals on the controller's sample grid (T samples), one system.
-
-    Arrays have shape (T, n) unless noted; ``t``, ``amplitude`` (the envelope max_i a_i) and
-    ``trigger_amplitude`` (what the amplitude trigger compared, NaN at t = 0) are (T,).
-    """
-
-    t: FloatArray
-    q_d: FloatArray
-    dq_d: FloatArray
-    ddq_d: FloatArray
-    dddq_d: FloatArray
-    tau_d: FloatArray
-    dtau_d: FloatArray
-    theta_d: FloatArray
-    dtheta_d: FloatArray
-    ddtheta_d: FloatArray
-    xi: FloatArray
-    dxi: FloatArray
-    amplitude: FloatArray
-    phase_index: np.ndarray
-    trigger_amplitude: FloatArray | None = None
-    phase_spans: list[tuple[str, float, float]] = field(default_factory=list)
-    lambda0: float = float("nan")
-    ramp: float = 0.0
 
 
 class FilteredTracking(Controller):
@@ -108,13 +61,13 @@ class FilteredTracking(Controller):
         """RK4 substeps per sample of the desired motion (and of the filter)."""
         return self._filter_m
 
+    @abstractmethod
     def motion_start(self) -> LinkChunk:
         """The desired motion at t = 0 as a chunk of one sample (stage fields unused)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def motion(self, k0: int, G: int) -> LinkChunk:
         """The desired motion at samples k0+1 .. k0+G, with its RK4 stage values."""
-        raise NotImplementedError
 
     def motion_failures(self) -> dict[int, Any]:
         """Systems whose desired motion failed (generator divergence, ...), with the error."""
@@ -199,7 +152,7 @@ class FilteredTracking(Controller):
         rnea = self.systems.backend.rnea
         c = chunk
         tau, dtau, ddtau = torque_rates(rnea, self.omega0, c.q, c.dq, c.ddq, c.dddq, c.ddddq)
-        # tau_d at every RK4 stage of the filter, (G, 4m, B, n): a step's first stage is the sample it
+        # tau_d at every RK4 stage of the filter, (G, 4m, nb, n): a step's first stage is the sample it
         # starts from, whose tau_d is known (the previous one of each sample); the rest in one call
         shape = (G, 4 * self.m) + chunk.stage_q.shape[3:]
         q_st, v_st, a_st = (x.reshape(shape)[:, 1:] for x in (chunk.stage_q, chunk.stage_dq, chunk.stage_ddq))
@@ -239,7 +192,7 @@ class FilteredTracking(Controller):
                 self.buffer["ff"][lo:hi], self.feedforward, self.systems.substeps, first=k0 == 0,
                 last=k1 > last
             )
-        self._ff_stages = np.swapaxes(stages, 1, 2)  # (samples, B, 2m + 1, n)
+        self._ff_stages = np.swapaxes(stages, 1, 2)  # (samples, nb, 2m + 1, n)
         self._k0 = k0
         self._theta_d = self.buffer["theta_d"]
         self._dtheta_d = self.buffer["dtheta_d"]

@@ -40,12 +40,13 @@ import numpy as np
 from .._io import json_safe
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
+from ..dynamics.oscillator import linear_period
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import shape_robot
 from ..engine.loop import auto_substeps, simulate
 from ..engine.metrics import stiffness_embodiment
 from ..engine.results import RunResult
-from ..errors import ConfigurationError, SeaPinError
+from ..errors import ConfigurationError, SeaPinError, describe
 from ..laws.generator import Seed
 from ..laws.threshold import REACH_TOLERANCE, mode_direction, period_amplitude, turning_points
 from .experiment import DEFAULT_AMPLITUDE, Experiment, available_laws
@@ -101,7 +102,7 @@ def measure(result: RunResult, model: SeaRobot, amplitude: float, w: FloatArray)
         return out
     finite = np.all(np.isfinite(tr.q), axis=1)
     excursion = float(np.max(np.abs(tr.q[finite] - model.q_star))) if finite.any() else float("inf")
-    period0 = 2.0 * np.pi / np.sqrt(result.lambda0) if np.isfinite(result.lambda0) else 0.0
+    period0 = linear_period(result.lambda0) if np.isfinite(result.lambda0) else 0.0
     times, amps = period_amplitudes(tr.t, tr.q, tr.dq, model.q_star, w, 0.25 * period0)
     reached = np.flatnonzero(amps >= (1.0 - REACH_TOLERANCE) * amplitude)
     out.update(time_to_target=float(times[reached[0]]) if len(reached) else None, max_amplitude=excursion,
@@ -157,7 +158,7 @@ def nnm_distance(result: RunResult, robot: SeaRobot, *, mode: int = 0, points: i
         raise ConfigurationError("nnm_distance needs a run that kept its trajectory and reached its window")
     w = mode_direction(shape_robot(robot, mode=mode))
     t1, t2 = result.metrics.window
-    period0 = 2.0 * np.pi / np.sqrt(result.lambda0)
+    period0 = linear_period(result.lambda0)
     times, _, _ = turning_points(tr.t, tr.q, tr.dq, robot.q_star, w, 0.25 * period0)
     inside = times[(times >= t1) & (times <= t2)]
     if len(inside) < 3:
@@ -280,7 +281,7 @@ class Comparison:
         return json_safe({
             "robot": self.robot.name, "target_amplitude": self.amplitude, "duration": self.duration,
             "substeps": self.substeps, "sustain_periods": self.sustain_periods, "lambda0": lam,
-            "period": 2.0 * np.pi / np.sqrt(lam) if np.isfinite(lam) else None,
+            "period": linear_period(lam) if np.isfinite(lam) else None,
             "plant_error": None if self.plant_error is None else self.plant_error.to_dict(),
             "experiment": {k: v for k, v in Experiment(robot=self.robot).to_dict().items()
                            if k in ("robot", "sea")},  # the robot, for from_dict
@@ -362,7 +363,7 @@ def compare_laws(robot: str | SeaRobot, laws: Sequence[str] = ("paper", "thresho
             try:
                 nnm_out[name] = nnm_distance(results[0], nominal)
             except SeaPinError as exc:
-                nnm_out[name] = {"error": f"{type(exc).__name__}: {exc}"}
+                nnm_out[name] = {"error": describe(exc)}
     errors = tuple(plant_error.draw_errors(nominal.n)) if plant_error is not None else ()
     return Comparison(robot=nominal, amplitude=target, runs=runs, plant_error=plant_error,
                       draw_errors=errors, duration=float(duration), substeps=substeps,

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector, frozen
+from .._validation import FloatArray, as_vector, finite_or_none, frozen
 from ..budget import check_work, samples
 from ..dynamics.model import SeaRobot
 from ..dynamics.schedule import DampingSchedule, Phase
@@ -279,8 +279,8 @@ class DesignResult:
             "grid_best_alpha": self.grid_best_alpha,
             "bounds": self.bounds.tolist(),
             "history": [
-                {"stiffness": list(e.stiffness), "alpha": _finite_or_none(e.alpha),
-                 "beta": _finite_or_none(e.beta), "status": e.status, "stage": e.stage}
+                {"stiffness": list(e.stiffness), "alpha": finite_or_none(e.alpha),
+                 "beta": finite_or_none(e.beta), "status": e.status, "stage": e.stage}
                 for e in self.history
             ],
         }
@@ -297,10 +297,6 @@ class DesignResult:
                    beta=num(data["beta"]), n_evaluations=int(data["n_evaluations"]), history=history,
                    grid_best_alpha=num(data["grid_best_alpha"]),
                    bounds=frozen(np.array(data["bounds"], float)))
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 def _as_bounds(bounds: ArrayLike, n: int) -> FloatArray:
@@ -348,7 +344,7 @@ def evaluate_stiffness(
 
 
 def _sustain_length(experiment: Experiment, period: float) -> float | None:
-    phase = next((p for p in experiment.resolved_schedule().phases if p.name == "sustain"), None)
+    phase = experiment.resolved_schedule().phase("sustain")
     if phase is None:
         return None
     if phase.duration is not None:

@@ -42,13 +42,13 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_text
-from .._validation import as_scalar, as_vector
+from .._validation import as_scalar, as_vector, reject_unknown
 from ..dynamics.model import SeaRobot
 from ..dynamics.robots import BUNDLED_ROBOTS, load_robot, read_toml
 from ..dynamics.schedule import DampingSchedule
-from ..engine.loop import Engine, auto_substeps, make_systems
+from ..engine.loop import auto_substeps, simulate
 from ..engine.results import RunResult
-from ..errors import ConfigurationError, SeaPinError
+from ..errors import ConfigurationError
 from ..laws.base import Controller
 from ..laws.generator import Seed
 from ..laws.paper import PaperLaw
@@ -116,18 +116,6 @@ EXPERIMENT_KEYS = ("robot", "law", "sea", "schedule", "seed", "duration", "subst
                    "passive", "initial_q", "initial_theta", "feedforward", "law_options", "plant_error")
 
 
-def unknown_keys(given: Any, known: Any, where: str) -> ConfigurationError | None:
-    """The error for keys of ``given`` not in ``known``, with a "did you mean", or None."""
-    bad = sorted(set(given) - set(known))
-    if not bad:
-        return None
-    hints = []
-    for key in bad:
-        close = difflib.get_close_matches(key, list(known), n=1)
-        hints.append(repr(key) + (f" (did you mean '{close[0]}'?)" if close else ""))
-    return ConfigurationError(f"{where}: unknown key(s) {', '.join(hints)}; known: {sorted(known)}")
-
-
 @dataclass(frozen=True)
 class Experiment:
     """Everything that defines one run; ``Experiment.from_toml(path)`` reproduces a run exactly.
@@ -175,9 +163,7 @@ class Experiment:
         for key in ("sea", "law_options"):
             if not isinstance(getattr(self, key), Mapping):
                 raise ConfigurationError(f"{key}={getattr(self, key)!r}: expected a table of overrides")
-        err = unknown_keys(self.sea, OVERRIDABLE, "[sea] overrides")
-        if err is not None:
-            raise err
+        reject_unknown(self.sea, OVERRIDABLE, "[sea] overrides", error=ConfigurationError)
         if not isinstance(self.robot, str | SeaRobot | Path):
             raise ConfigurationError(
                 f"robot={self.robot!r}: expected a bundled name, a file path or a SeaRobot")
@@ -234,9 +220,7 @@ class Experiment:
     def from_mapping(cls, data: dict[str, Any], base: Path | None = None) -> Experiment:
         """Build from a parsed experiment file (``base``: folder that relative robot paths start from)."""
         data = dict(data)
-        err = unknown_keys(data, EXPERIMENT_KEYS, "experiment file")
-        if err is not None:
-            raise err
+        reject_unknown(data, EXPERIMENT_KEYS, "experiment file", error=ConfigurationError)
         robot = data.get("robot")
         if isinstance(robot, str) and robot not in BUNDLED_ROBOTS and base is not None:
             if not Path(robot).is_absolute():
@@ -418,9 +402,7 @@ def _seed(table: Any) -> Seed:
     """The ``[seed]`` table: ``epsilon`` [rad/s] and ``direction`` (numbers or "modeN")."""
     if not isinstance(table, Mapping):
         raise ConfigurationError(f"seed={table!r}: expected a [seed] table with epsilon and direction")
-    err = unknown_keys(table, ("epsilon", "direction"), "[seed]")
-    if err is not None:
-        raise err
+    reject_unknown(table, ("epsilon", "direction"), "[seed]", error=ConfigurationError)
     d = table.get("direction", "mode1")
     hint = "use a list of numbers or 'mode1', 'mode2', ..."
     if isinstance(d, str):
@@ -487,18 +469,18 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
     substeps = experiment.substeps
     if substeps is None:
         needed = auto_substeps(plant)
-        substeps = int(needed) if needed <= 1e9 else None
-    systems = make_systems(plant, experiment.duration, models=robot, substeps=substeps, mode=experiment.mode,
-                           lambda0=experiment.lambda0, keep=True)
-    experiment = experiment.replace(substeps=systems.substeps)
+        substeps = int(needed) if needed <= 1e9 else None  # None: simulate names the stiff mode
     law = experiment.make_law()
-    result = Engine(systems, law).run()[0]
+    result = simulate(plant, law, experiment.duration, models=robot, substeps=substeps, mode=experiment.mode,
+                      lambda0=experiment.lambda0, keep=True)
     if raise_on_failure and result.error is not None:
         raise result.error
+    assert substeps is not None  # simulate refused the run otherwise
+    experiment = experiment.replace(substeps=substeps)
     dt = robot.params.dt
-    integrator: dict[str, Any] = {"method": "rk4", "dt": dt, "substeps": systems.substeps,
-                                  "h": dt / systems.substeps, "controller": "zero-order hold",
-                                  "feedforward": experiment.feedforward, **result.info}
+    # what ran (the law's outcomes are the result's info, not parameters)
+    integrator: dict[str, Any] = {"method": "rk4", "dt": dt, "substeps": substeps, "h": dt / substeps,
+                                  "controller": "zero-order hold", "feedforward": experiment.feedforward}
     changes: dict[str, Any] = {"parameters": parameters_block(robot, experiment.recorded(robot), integrator)}
     if isinstance(law, Passive) and result.trajectory is not None:
         # a constant held torque is conservative with potential -tau . theta
@@ -510,7 +492,3 @@ def run_experiment(experiment: Experiment | None = None, robot: SeaRobot | None 
             changes["energy_final"] = result.energy_final - float(held @ th[-1])
     return dataclasses.replace(result, **changes)
 
-
-def describe_failure(exc: SeaPinError) -> str:
-    """One line for a failed run's reason: the error's type and message."""
-    return f"{type(exc).__name__}: {exc}"

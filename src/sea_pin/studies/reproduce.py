@@ -32,14 +32,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray
+from .._validation import FloatArray, finite_or_none
 from ..dynamics.nnm import HeldMotorSystem, nnm_family
+from ..dynamics.oscillator import linear_period
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import shape_robot
 from ..engine.loop import simulate
 from ..engine.metrics import window_mask
 from ..engine.results import STATUSES, RunResult
-from ..errors import ConfigurationError, ParameterError, SeaPinError
+from ..errors import ConfigurationError, ParameterError, SeaPinError, describe
+from ..laws.base import DesiredTrajectory
 from ..laws.nnm import (
     DEFAULT_EXCITE_PERIODS,
     DEFAULT_SUSTAIN_PERIODS,
@@ -48,7 +50,6 @@ from ..laws.nnm import (
     linear_energy,
     with_energy,
 )
-from ..laws.tracking import DesiredTrajectory
 from .experiment import DEFAULT_AMPLITUDE, Experiment, run_experiment
 from .sweep import SweepResult, run_sweep
 
@@ -207,7 +208,7 @@ def run_length(lambda0: float, amplitude: float, *, xi_excite: float = XI_EXCITE
     ``tail_periods`` of the stop phase.
     """
     w = math.sqrt(lambda0)
-    period = 2.0 * math.pi / w
+    period = linear_period(lambda0)
     t_excite = math.log(max(amplitude * w / epsilon, math.e)) / (abs(xi_excite) * w)
     return round(t_excite + (sustain_periods + 1.0 + tail_periods) * period, 3)
 
@@ -224,13 +225,6 @@ def fmt(x: Any, spec: str = ".4g") -> str:
     if isinstance(x, list | tuple):
         return "(" + ", ".join(fmt(v, spec) for v in x) + ")"
     return format(float(x), spec)
-
-
-def _float(x: Any) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _desired(result: RunResult) -> DesiredTrajectory:
@@ -297,15 +291,15 @@ def sweep_study(grid: int = 8) -> tuple[SweepResult, dict[str, Any]]:
         "argmax": best,
         "argmax_on_corner": bool(i in (0, n1 - 1) and j in (0, n2 - 1)),
         "argmax_on_edge": bool(i in (0, n1 - 1) or j in (0, n2 - 1)),
-        "spearman_alpha_beta": _float(sweep.spearman()),
-        "alpha_range": [_float(np.nanmin(sweep.alpha)), _float(np.nanmax(sweep.alpha))],
-        "beta_range": [_float(np.nanmin(sweep.beta)), _float(np.nanmax(sweep.beta))],
+        "spearman_alpha_beta": finite_or_none(sweep.spearman()),
+        "alpha_range": [finite_or_none(np.nanmin(sweep.alpha)), finite_or_none(np.nanmax(sweep.alpha))],
+        "beta_range": [finite_or_none(np.nanmin(sweep.beta)), finite_or_none(np.nanmax(sweep.beta))],
         "status_counts": {s: int(np.sum(sweep.status == s)) for s in STATUSES},
         "alpha": np.round(sweep.alpha, 12).tolist(),
         "beta": np.round(sweep.beta, 12).tolist(),
-        "max_amplitude_range": [_float(np.nanmin(sweep.array("max_amplitude"))),
-                                _float(np.nanmax(sweep.array("max_amplitude")))],
-        "min_motor_loop_margin": _float(np.nanmin(sweep.array("motor_loop_margin"))),
+        "max_amplitude_range": [finite_or_none(np.nanmin(sweep.array("max_amplitude"))),
+                                finite_or_none(np.nanmax(sweep.array("max_amplitude")))],
+        "min_motor_loop_margin": finite_or_none(np.nanmin(sweep.array("motor_loop_margin"))),
     }
     numbers["edge_note"] = _edge_note(sweep, best)
     return sweep, numbers
@@ -427,7 +421,7 @@ def _run_numbers(result: RunResult) -> dict[str, float]:
     s = result.summary
     return {
         "alpha": s["alpha"],
-        "beta": _float(s["beta"]),
+        "beta": finite_or_none(s["beta"]),
         "eigenvalue_variation": s["eigenvalue_variation"],
         "max_link_tracking_error": s["max_link_tracking_error"],
         "max_motor_tracking_error": s["max_motor_tracking_error"],
@@ -468,10 +462,10 @@ def amplitude_series(stiffness: Sequence[float], amplitudes: Sequence[float], la
         except SeaPinError as exc:
             rows.append({"amplitude": float(a), "alpha": None, "beta": None,
                          "eigenvalue_variation": None, "status": "failed",
-                         "limits_exceeded": [], "reason": f"{type(exc).__name__}: {exc}"})
+                         "limits_exceeded": [], "reason": describe(exc)})
             continue
         s = r.summary
-        rows.append({"amplitude": float(a), "alpha": s["alpha"], "beta": _float(s["beta"]),
+        rows.append({"amplitude": float(a), "alpha": s["alpha"], "beta": finite_or_none(s["beta"]),
                      "sustain_amplitude": sustain_amplitude(r),
                      "max_amplitude": s["max_amplitude"],
                      "eigenvalue_variation": s["eigenvalue_variation"],
@@ -596,7 +590,8 @@ def run_energy(result: RunResult, period: float) -> dict[str, float | None]:
 def _law_numbers(result: RunResult, period: float) -> dict[str, Any]:
     """The comparison's numbers of one run (either law)."""
     s = result.summary
-    return {"alpha": s["alpha"], "beta": _float(s["beta"]), "eigenvalue_variation": s["eigenvalue_variation"],
+    return {"alpha": s["alpha"], "beta": finite_or_none(s["beta"]),
+            "eigenvalue_variation": s["eigenvalue_variation"],
             "sustain_amplitude": s["sustain_amplitude"],
             "max_link_tracking_error": s["max_link_tracking_error"],
             "max_motor_tracking_error": s["max_motor_tracking_error"],
@@ -647,7 +642,7 @@ def nnm_study(robot_name: str, stiffness: Sequence[float] | None = None, *, orbi
     base = Experiment(robot=robot_name, sea=sea)
     robot = base.load_robot()
     lam = shape_robot(robot).lambda0
-    t_lin = 2.0 * math.pi / math.sqrt(lam)
+    t_lin = linear_period(lam)
     top = NNM_MAX_AMPLITUDE[robot_name] if max_amplitude is None else float(max_amplitude)
     system = HeldMotorSystem(robot.model, robot.params.stiffness, robot.q_star, np.full(robot.n, np.inf),
                              name=robot.name)

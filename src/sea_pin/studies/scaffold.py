@@ -171,7 +171,7 @@ def scaffold_parameters(
         RobotModelError: No revolute joint to make elastic.
         ParameterError: Bad option values, or gravity too strong for the target frequency.
     """
-    # the upper bounds keep every derived number (K, B, K_P, K_D) far from float overflow
+    # the upper bounds keep every derived number (K, nb, K_P, K_D) far from float overflow
     for label, value, ok, expected, most in (
         ("frequency", frequency, frequency > 0, "> 0 Hz", 1e4),
         ("damping_ratio", damping_ratio, damping_ratio >= 0, ">= 0", 100.0),

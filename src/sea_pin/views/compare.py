@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .._io import atomic_write_text
+from ..dynamics.oscillator import linear_period
 from ..dynamics.shaping import shape_robot
 from ..io import save_comparison
 from ..laws.threshold import mode_direction
@@ -49,7 +50,7 @@ def amplitude_envelopes(comparison: Comparison) -> Figure:
     fig, axes = _figure(1, len(laws), (4.2 * len(laws), 3.4), sharey=True)
     for k, (name, lr) in enumerate(c.runs.items()):
         ax = axes[0, k]
-        period0 = 2.0 * np.pi / np.sqrt(lr.results[0].lambda0)
+        period0 = linear_period(lr.results[0].lambda0)
         for i, r in reversed(list(enumerate(lr.results))):
             tr = r.trajectory
             if tr is None:

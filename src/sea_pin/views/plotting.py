@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from .._io import atomic_write
+from .._validation import finite_or_none
 from ..errors import ConfigurationError, DimensionError
 
 if TYPE_CHECKING:
@@ -175,7 +176,7 @@ def _limit(result: RunResult, name: str) -> list[float | None]:
     check = next((c for c in result.limits if c.name == name), None)
     if check is None:
         return [None] * result.q.shape[1]
-    return [float(x) if x is not None and np.isfinite(x) else None for x in check.limit]
+    return [finite_or_none(x) for x in check.limit]
 
 
 def run_panels(result: RunResult, *, title: str | None = None) -> Figure:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text, write_json
-from ..errors import SeaPinError
+from ..errors import SeaPinError, describe
 from ..io import save_sweep
 from ..studies.reproduce import (
     AMPLITUDES,
@@ -556,7 +556,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
         page = export_result_html(res7, robot7, out / "fig7_animation.html", fps=30)
         f7["animation"] = Path(page).name
     except Exception as exc:  # any failure of the viewer is reported, not fatal to the studies
-        f7["animation_error"] = f"{type(exc).__name__}: {exc}"
+        f7["animation_error"] = describe(exc)
         problems.append(f"Fig. 7 animation failed: {f7['animation_error']}")
 
     t0 = lap("Fig. 7", t0)
@@ -573,7 +573,7 @@ def reproduce(out_dir: str | Path, *, grid: int = 8, quick: bool = False,
         if compared:
             plotting.save_figure(law_comparison_figure(compared), out / "nnm_comparison.png")
     except SeaPinError as exc:
-        problems.append(f"NNM comparison failed: {type(exc).__name__}: {exc}")
+        problems.append(f"NNM comparison failed: {describe(exc)}")
     lap("NNM", t0)
     numbers = {"quick": bool(quick), "paper": {k: list(v) if isinstance(v, tuple) else v
                                               for k, v in PAPER.items()},
