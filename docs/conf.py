@@ -55,7 +55,7 @@ nitpicky = True
 # types (which autodoc writes for every annotation) cannot resolve. These are ignored, and
 # only these: every sea_pin name must resolve.
 _THIRD_PARTY = r"(numpy|np|npt|numpy\.typing|scipy|pinocchio|pin|matplotlib|meshcat|dask|distributed)"
-_STDLIB = r"(pathlib|collections\.abc|typing|argparse|os|io|enum|dataclasses|concurrent\.futures|types)"
+_STDLIB = r"(pathlib|collections\.abc|typing|argparse|os|io|enum|dataclasses|concurrent\.futures|types|abc)"
 nitpick_ignore_regex = [
     ("py:.*", rf"{_THIRD_PARTY}(\..*)?"),
     ("py:.*", rf"{_STDLIB}\..*"),

@@ -44,7 +44,7 @@ def start_server(timeout: float = 20.0) -> meshcat.Visualizer:
     """Start a meshcat server on 127.0.0.1 (zmq and web) and connect a visualizer to it.
 
     Ports are meshcat's defaults (zmq 6000, web 7000) or the next free ones.
-    Close it with :func:`stop_server` (or :meth:`SeaViewer.close`).
+    Close it with :func:`stop_server` (or :meth:`~sea_pin.views.meshcat.viewer.SeaViewer.close`).
 
     Args:
         timeout: Seconds to wait for the server to announce its URLs.
