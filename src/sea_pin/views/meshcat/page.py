@@ -148,7 +148,8 @@ def overlay(legend: Sequence[tuple[str, Sequence[float]]], t0: float, t_end: flo
 def scene_commands(html: str) -> list[dict[str, Any]]:
     """Decode the meshcat commands embedded in a page, in replay order.
 
-    Reads pages written by :meth:`~sea_pin.views.meshcat.viewer.SeaViewer.export_html` or by meshcat's ``static_html``.
+    Reads pages written by :meth:`~sea_pin.views.meshcat.viewer.SeaViewer.export_html` or by
+    meshcat's ``static_html``.
 
     Returns:
         One dict per command (``type``, ``path`` and the command's payload).
