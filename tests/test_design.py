@@ -11,7 +11,7 @@ import scipy.linalg
 from sea_pin.cli import design as cli_design
 from sea_pin.dynamics.robots import load_robot
 from sea_pin.dynamics.schedule import DampingSchedule
-from sea_pin.errors import ConfigurationError, ParameterError
+from sea_pin.errors import ConfigurationError, DimensionError, ParameterError
 from sea_pin.laws.generator import Seed
 from sea_pin.studies import design
 from sea_pin.studies.design import (
@@ -139,7 +139,7 @@ def test_optimiser_input_errors():
         optimise_stiffness(SHORT, (100.0, 800.0), grid_points=2, budget=3)
     with pytest.raises(ParameterError, match="0 < low < high"):
         optimise_stiffness(SHORT, (800.0, 100.0))
-    with pytest.raises(ParameterError, match=r"expected \(2,\) for all joints or \(2, 2\)"):
+    with pytest.raises(DimensionError, match=r"expected \(2, 2\): one \[lo, hi\] pair \[Nm/rad\] per joint"):
         optimise_stiffness(SHORT, [(1, 2, 3)])
 
 

@@ -72,6 +72,47 @@ def as_positive_vector(
     return arr
 
 
+def as_ranges(value: ArrayLike, n: int, name: str, unit: str, *, positive: bool = False,
+              fix: str = "fix the parameter file") -> FloatArray:
+    """Per-joint ranges [lo, hi] as a read-only (n, 2) array; one pair is used for every joint.
+
+    Args:
+        value: One pair, or one pair per joint.
+        n: Number of joints.
+        name: Name in messages.
+        unit: Unit of the values, for messages.
+        positive: The ranges must be finite with 0 < lo (else -inf/inf are an unbounded side).
+        fix: How to fix a bad value (ends the message).
+
+    Raises:
+        DimensionError: Neither shape (2,) nor (n, 2).
+        ParameterError: Not numeric, NaN entries, a row with lo >= hi, or (``positive``) an
+            infinite or non-positive bound.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name}={value!r} is not numeric; expected [lo, hi] pairs [{unit}]") from exc
+    if arr.shape == (2,):
+        arr = np.tile(arr, (n, 1))
+    if arr.shape != (n, 2):
+        raise DimensionError(
+            f"{name} has shape {arr.shape}, expected ({n}, 2): one [lo, hi] pair [{unit}] per joint, "
+            "or a single pair for all"
+        )
+    bad = np.isnan(arr).any(axis=1) | ~(arr[:, 0] < arr[:, 1])
+    if positive:
+        bad |= ~np.isfinite(arr).all(axis=1) | (arr[:, 0] <= 0)
+    if np.any(bad):
+        rule = "0 < low < high (finite)" if positive else "lo < hi (-inf/inf for an unbounded side)"
+        raise ParameterError(
+            f"{name}={arr.tolist()}: rows {np.flatnonzero(bad).tolist()} must be [lo, hi] with "
+            f"{rule} [{unit}]; {fix}"
+        )
+    arr.setflags(write=False)
+    return arr
+
+
 def as_scalar(value: object, name: str, *, positive: bool = False, integer: bool = False,
               allow_zero: bool = False, unit: str = "", error: type[SeaPinError] = ParameterError) -> float:
     """Return ``value`` as a finite float (an int when ``integer``), after checking its type.

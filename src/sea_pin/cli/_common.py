@@ -13,6 +13,8 @@ from typing import Any
 
 from .._io import atomic_output_dir
 from .._validation import parse_float_list
+from ..dynamics.model import FALLBACK_AMPLITUDE
+from ..dynamics.robots import bundled_robot_names, robot_defaults
 from ..errors import OutputExistsError, SeaPinError
 
 
@@ -27,13 +29,22 @@ def floats(name: str) -> Any:
     return parse
 
 
+def default_amplitudes() -> str:
+    """The bundled robots' default amplitude targets, for help texts: "paper-sim 0.5, ..., other robots 0.2".
+
+    Read from each robot's parameter file (``[defaults] amplitude``), the one place they are written.
+    """
+    given = [f"{name} {robot_defaults(name).amplitude_or():g}" for name in bundled_robot_names()]
+    return ", ".join([*given, f"other robots {FALLBACK_AMPLITUDE:g}"])
+
+
 def add_robot_argument(p: argparse.ArgumentParser, *, default: str | None = None,
                        default_robot: str | None = None) -> None:
     """The ``--robot`` option; ``default_robot`` words its default (default: ``default``)."""
     p.add_argument(
         "--robot",
         default=default,
-        help=f"bundled robot (paper-sim, paper-hw, ur5, panda) or a .toml/.urdf path "
+        help=f"bundled robot ({', '.join(bundled_robot_names())}) or a .toml/.urdf path "
         f"(default: {default_robot or default})",
     )
 

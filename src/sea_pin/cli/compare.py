@@ -18,7 +18,7 @@ from ..errors import ConfigurationError
 from ..studies.compare import DEFAULT_PERIODS, SUSTAIN_PERIODS, compare_laws
 from ..studies.plant_error import PARAMETERS, PlantError
 from ..views.compare import comparison_report, write_comparison
-from ._common import add_robot_argument
+from ._common import add_robot_argument, default_amplitudes
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,8 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="comma-separated laws to compare, e.g. paper,threshold,nnm "
                         "(default: paper,threshold)")
     p.add_argument("--amplitude", type=float,
-                   help="target amplitude [rad], the largest joint excursion from q* (default: paper-sim "
-                        "0.5, paper-hw 0.15, ur5 and panda 0.1, other robots 0.2)")
+                   help="target amplitude [rad], the largest joint excursion from q* (default: the robot's "
+                        f"[defaults] amplitude: {default_amplitudes()})")
     p.add_argument("--plant-error", metavar="NAME=ERR,...",
                    help=f"relative errors of the plant against the law's model, NAME in "
                         f"{', '.join(PARAMETERS)}; ERR a fraction or percentage (+10%%) or a distribution "

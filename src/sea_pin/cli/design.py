@@ -11,22 +11,20 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..dynamics.model import SeaRobot
-from ..dynamics.schedule import DampingSchedule
 from ..errors import ParameterError
 from ..io import save_design
 from ..studies.design import (
-    DESIGN_AMPLITUDE,
-    _as_bounds,
-    _lambda0,
     coupling_share,
-    default_seed,
+    design_experiment,
     ideal_stiffness,
     nearest_diagonal_stiffness,
     one_mode_diagonal_stiffness,
     one_mode_residual,
     optimise_stiffness,
+    stiffness_bounds,
+    target_lambda0,
 )
-from ..studies.experiment import DEFAULT_AMPLITUDE, Experiment
+from ..studies.experiment import Experiment
 from ._common import add_robot_argument, output_folder, progress_bar
 
 
@@ -56,39 +54,32 @@ def parse_bounds(text: str | None, robot: SeaRobot) -> FloatArray:
     """Bounds from ``LO:HI`` or ``LO:HI,LO:HI,...``; default stiffness_range or 0.25-4x K."""
     if text is None:
         if robot.params.stiffness_range is not None:
-            return _as_bounds(robot.params.stiffness_range, robot.n)
+            return stiffness_bounds(robot.params.stiffness_range, robot.n)
         k = robot.params.stiffness
-        return _as_bounds(np.stack((0.25 * k, 4.0 * k), axis=1), robot.n)
+        return stiffness_bounds(np.stack((0.25 * k, 4.0 * k), axis=1), robot.n)
     try:
         rows = [tuple(float(x) for x in part.split(":")) for part in text.split(",")]
     except ValueError:
         rows = [()]
     if any(len(r) != 2 for r in rows):
         raise ParameterError(f"--bounds {text!r}: expected LO:HI or LO:HI,LO:HI,... in Nm/rad")
-    return _as_bounds(rows[0] if len(rows) == 1 else rows, robot.n)
+    return stiffness_bounds(rows[0] if len(rows) == 1 else rows, robot.n)
 
 
-def design_experiment(path: str | None, robot: str | None) -> Experiment:
-    """The base experiment of ``sea-pin design``: a file, or the robot's default run.
-
-    Robots without a default amplitude get the trigger :data:`DESIGN_AMPLITUDE`.
-    """
+def base_experiment(path: str | None, robot: str | None) -> Experiment:
+    """The base experiment of ``sea-pin design``: a file, or the robot's default design run."""
     if path is not None:
         experiment = Experiment.from_toml(path)
         return experiment if robot is None else experiment.replace(robot=robot)
-    name = robot or "paper-sim"
-    schedule = None
-    if name not in DEFAULT_AMPLITUDE:
-        schedule = DampingSchedule.excite_sustain_stop(amplitude=DESIGN_AMPLITUDE)
-    return Experiment(robot=name, seed=default_seed(name), schedule=schedule)
+    return design_experiment(robot or "paper-sim")
 
 
 def run(args: argparse.Namespace) -> int:
     """``sea-pin design``: print K*, its nearest diagonal and the alpha-optimal stiffness."""
-    experiment = design_experiment(args.experiment, args.robot)
+    experiment = base_experiment(args.experiment, args.robot)
     robot = experiment.load_robot()
     bounds = parse_bounds(args.bounds, robot)
-    lam = _lambda0(robot, args.lambda0)
+    lam = target_lambda0(robot, args.lambda0)
     K_star = ideal_stiffness(robot, lam)
     np.set_printoptions(precision=4, suppress=True, linewidth=120)
     print(f"robot {robot.name}: n = {robot.n}, lambda0 = {lam:.6g} 1/s^2 "

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..io import save_run
 from ..studies.experiment import Experiment, run_experiment
-from ._common import add_robot_arguments, floats, output_folder
+from ._common import add_robot_arguments, default_amplitudes, floats, output_folder
 
 #: What ``sea-pin simulate`` writes into ``--out`` (``*.html``: a page of ``--html`` placed there).
 OUTPUTS = ("trajectory.npz", "summary.json", "experiment.toml", "*.html")
@@ -28,8 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="damping ratio of the excite phase, negative (default -0.42/sqrt(2) = -0.297, "
                         "as Fig. 6)")
     p.add_argument("--amplitude", type=float,
-                   help="excite until this desired amplitude [rad] (default: paper-sim 0.5, paper-hw 0.15, "
-                        "ur5 and panda 0.1, other robots 0.2)")
+                   help="excite until this desired amplitude [rad] (default: the robot's [defaults] "
+                        f"amplitude: {default_amplitudes()})")
     p.add_argument("--duration", type=float, help="run length [s] (default 10)")
     p.add_argument("--substeps", type=int,
                    help="RK4 plant steps per controller sample (default: from the fastest linearised mode, "

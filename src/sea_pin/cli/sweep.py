@@ -16,7 +16,7 @@ from ..io import save_sweep
 from ..studies.experiment import Experiment
 from ..studies.sweep import balanced_batch_size, die_with_parent, parse_grid, run_sweep
 from ..views.plotting import save_sweep_maps
-from ._common import add_robot_argument
+from ._common import add_robot_argument, default_amplitudes
 
 
 # ------------------------------------------------------------------------ CLI hooks
@@ -44,8 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", default=None,
                         help="dask.distributed scheduler address (default: none; needs sea_pin[dask])")
     parser.add_argument("--amplitude", type=float, default=None,
-                        help="amplitude trigger of the excite phase [rad] (default: the experiment's, "
-                             "paper-sim 0.5)")
+                        help="amplitude trigger of the excite phase [rad] (default: the experiment's, else "
+                             f"the robot's [defaults] amplitude: {default_amplitudes()})")
     parser.add_argument("--duration", type=float, default=None,
                         help="run length [s] (default: the experiment's, 10)")
     parser.add_argument("--batch-size", type=int, default=None,

@@ -15,15 +15,74 @@ a state of their own.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector
-from ..errors import DimensionError, RobotModelError
+from .._validation import FloatArray, as_scalar, as_vector
+from ..errors import DimensionError, ParameterError, RobotModelError, SeaPinError
+from . import schema
 from .parameters import SeaParameters
+
+#: A seed direction: ``None`` = the first intrinsic mode, an int i = intrinsic mode i (0 = the
+#: first), else one number per joint.
+Direction = tuple[float, ...] | int | None
+
+
+def parse_direction(value: Any, where: str, error: type[SeaPinError] = ParameterError) -> Direction:
+    """A direction as files write it: "modeN" (N = 1, 2, ...), a list of numbers, or a mode index.
+
+    Raises:
+        ``error``: Anything else, naming ``where``.
+    """
+    hint = "use a list of numbers or 'mode1', 'mode2', ..."
+    if isinstance(value, str):
+        if not value.startswith("mode") or not value[4:].isdigit() or int(value[4:]) < 1:
+            raise error(f"{where} {value!r}: {hint}")
+        return None if value == "mode1" else int(value[4:]) - 1
+    if isinstance(value, list | tuple):
+        return tuple(as_scalar(x, where, error=error) for x in value)
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+        return value
+    raise error(f"{where} {value!r}: {hint}")
+
+
+@dataclass(frozen=True)
+class RobotDefaults:
+    """What a robot's default experiment runs: its parameter file's ``[defaults]`` table.
+
+    Attributes:
+        amplitude: Amplitude target of the default excitation [rad], or ``None`` when the file
+            gives none (the commands then use their fallback, :data:`FALLBACK_AMPLITUDE`).
+        seed_direction: Direction of the initial velocity seed (:data:`Direction`).
+    """
+
+    amplitude: float | None = None
+    seed_direction: Direction = None
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any], source: str = "parameter file") -> RobotDefaults:
+        """From a parsed ``[defaults]`` table (keys checked against the schema)."""
+        amplitude = table.get("amplitude")
+        if amplitude is not None:
+            amplitude = as_scalar(amplitude, f"{source}: [defaults] amplitude [rad]", positive=True)
+        return cls(amplitude, parse_direction(table.get("seed_direction", "mode1"),
+                                              f"{source}: [defaults] seed_direction"))
+
+    def amplitude_or(self, fallback: float | None = None) -> float:
+        """The amplitude target, else ``fallback`` (default: the schema's, :data:`FALLBACK_AMPLITUDE`)."""
+        if self.amplitude is not None:
+            return self.amplitude
+        return FALLBACK_AMPLITUDE if fallback is None else float(fallback)
+
+
+#: Amplitude target [rad] of robots whose parameter file gives none (the schema's default).
+FALLBACK_AMPLITUDE: float = schema.key("defaults.amplitude").default
 
 #: Pinocchio joint types the flexible-joint model accepts (with nq == nv == 1).
 REVOLUTE_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -97,6 +156,7 @@ class SeaRobot:
         collision_model: Optional collision geometry model.
         package_dirs: Mesh search paths used to build the geometry models.
         notes: What the loader adjusted or assumed (e.g. URDF limits treated as unlimited).
+        defaults: What the robot's default experiment runs (its file's ``[defaults]``).
 
     Raises:
         RobotModelError: Unsupported joints, or a mass matrix that is not positive definite
@@ -115,6 +175,7 @@ class SeaRobot:
         collision_model: pin.GeometryModel | None = None,
         package_dirs: tuple[str, ...] = (),
         notes: tuple[str, ...] = (),
+        defaults: RobotDefaults | None = None,
     ) -> None:
         check_supported_joints(model)
         if params.n != model.nv:
@@ -136,6 +197,7 @@ class SeaRobot:
         self.collision_model = collision_model
         self.package_dirs = package_dirs
         self.notes = tuple(notes)
+        self.defaults = RobotDefaults() if defaults is None else defaults
         self._check_mass_matrix(self.q_star)
 
     # ------------------------------------------------------------------ basics
@@ -186,6 +248,7 @@ class SeaRobot:
             collision_model=self.collision_model,
             package_dirs=self.package_dirs,
             notes=self.notes,
+            defaults=self.defaults,
         )
 
     def with_stiffness(self, stiffness: ArrayLike) -> SeaRobot:

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector, did_you_mean, frozen, reject_unknown
+from .._validation import FloatArray, as_ranges, as_vector, did_you_mean, frozen, reject_unknown
 from ..errors import DimensionError, ParameterError
 from . import schema
 
@@ -333,28 +333,5 @@ def check_declared_joints(declared: Sequence[str], names: Sequence[str], source:
 
 
 def as_joint_range(value: ArrayLike, n: int, name: str = "joint_range") -> FloatArray:
-    """Joint ranges [rad] as a read-only (n, 2) array; one (lo, hi) pair is used for every joint.
-
-    Raises:
-        DimensionError: Neither shape (2,) nor (n, 2).
-        ParameterError: NaN entries, or a row with lo >= hi.
-    """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name}={value!r} is not numeric; expected [lo, hi] pairs [rad]") from exc
-    if arr.shape == (2,):
-        arr = np.tile(arr, (n, 1))
-    if arr.shape != (n, 2):
-        raise DimensionError(
-            f"{name} has shape {arr.shape}, expected ({n}, 2): one [lo, hi] pair [rad] per joint, "
-            "or a single pair for all"
-        )
-    bad = np.isnan(arr).any(axis=1) | ~(arr[:, 0] < arr[:, 1])
-    if np.any(bad):
-        raise ParameterError(
-            f"{name}={arr.tolist()}: rows {np.flatnonzero(bad).tolist()} must be [lo, hi] with "
-            "lo < hi [rad] (-inf/inf for an unbounded side); fix the parameter file"
-        )
-    arr.setflags(write=False)
-    return arr
+    """Joint ranges [rad] as a read-only (n, 2) array (:func:`~sea_pin._validation.as_ranges`)."""
+    return as_ranges(value, n, name, "rad")

@@ -13,6 +13,7 @@ unit, default and meaning (``sea-pin init-params ROBOT --out FILE`` writes a com
     [controller]   # kp, kd ("critical" or values), rate_hz
     [rest]         # q_star
     [motor]        # torque_constant, winding_resistance, gearbox_efficiency (energy study)
+    [defaults]     # amplitude, seed_direction: what the robot's default experiment runs
 """
 
 from __future__ import annotations
@@ -29,16 +30,8 @@ import pinocchio as pin
 from .._validation import FloatArray, did_you_mean
 from ..errors import ParameterError, RobotFileError, RobotModelError
 from . import schema
-from .model import SeaRobot, check_supported_joints, urdf_joint_range
+from .model import RobotDefaults, SeaRobot, check_supported_joints, urdf_joint_range
 from .parameters import SeaParameters
-
-#: Short names of the bundled robots and their parameter files (in :func:`urdf_dir`).
-BUNDLED_ROBOTS: dict[str, str] = {
-    "paper-sim": "paper_sim.toml",
-    "paper-hw": "paper_hw.toml",
-    "ur5": "ur5.toml",
-    "panda": "panda.toml",
-}
 
 
 def urdf_dir() -> Path:
@@ -53,9 +46,20 @@ def urdf_dir() -> Path:
 
 
 def bundled_robot_names() -> list[str]:
-    """Short names accepted by :func:`load_robot` (those whose files are present)."""
-    folder = urdf_dir()
-    return [name for name, f in BUNDLED_ROBOTS.items() if (folder / f).is_file()]
+    """Short names accepted by :func:`load_robot`: one per parameter file of :func:`urdf_dir`."""
+    return list(BUNDLED_ROBOTS)
+
+
+def _find_bundled() -> dict[str, str]:
+    """Name -> parameter file of every robot in :func:`urdf_dir` (its ``name``, else the file's stem)."""
+    try:
+        folder = urdf_dir()
+    except RobotFileError:
+        return {}
+    found = {}
+    for path in sorted(folder.glob("*.toml")):
+        found[str(read_toml(path, "bundled parameter file").get("name", path.stem))] = path.name
+    return found
 
 
 def example_robot_data_names() -> list[str]:
@@ -74,6 +78,11 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise RobotFileError(f"{what} '{path}' is not valid TOML: {exc}") from exc
+
+
+#: Short names of the bundled robots -> their parameter files in :func:`urdf_dir`: every
+#: ``*.toml`` there, by its ``name`` (a new bundled robot is one parameter file and its URDF).
+BUNDLED_ROBOTS: dict[str, str] = _find_bundled()
 
 
 def _resolve_parameter_file(robot: str | Path) -> tuple[Path, Path | None]:
@@ -343,4 +352,24 @@ def load_robot(
         collision_model=collision,
         package_dirs=desc.package_dirs,
         notes=tuple(notes),
+        defaults=RobotDefaults.from_mapping(spec.get("defaults", {}), str(param_file)),
     )
+
+
+def robot_defaults(robot: str | Path | SeaRobot) -> RobotDefaults:
+    """A robot's ``[defaults]``: of a robot object, or read from its parameter file alone.
+
+    Args:
+        robot: A robot, a bundled name, a parameter ``.toml`` or a ``.urdf`` with its ``.toml``
+            beside it (the URDF is not loaded).
+
+    Raises:
+        RobotFileError: The parameter file is missing or unreadable.
+        ParameterError: A bad ``[defaults]`` table.
+    """
+    if isinstance(robot, SeaRobot):
+        return robot.defaults
+    param_file, _ = _resolve_parameter_file(robot)
+    spec = read_toml(param_file, "parameter file")
+    schema.validate(spec, str(param_file))
+    return RobotDefaults.from_mapping(spec.get("defaults", {}), str(param_file))

@@ -43,6 +43,11 @@ TABLES: dict[str, str] = {
         "catalogue values) behind a harmonic drive of efficiency 0.8 (catalogue curves give 70-85 % "
         "near rated load): assumptions, replace them by your actuator's data."
     ),
+    "defaults": (
+        "What the robot's default experiment runs when a command or an experiment file gives no "
+        "value (sea-pin simulate, sweep, compare and design): the excitation's amplitude target and "
+        "the direction of the initial velocity seed."
+    ),
 }
 
 #: How each kind of value is written, for messages and the reference.
@@ -57,6 +62,7 @@ KIND_TEXT: dict[str, str] = {
     "range": "[low, high]",
     "number": "number",
     "overrides": "tables [sea.per_joint.NAME]",
+    "direction": '"modeN" or list of numbers (one per joint)',
 }
 
 #: Value checks: name -> (allow_zero, allow_inf, at most one).
@@ -200,6 +206,13 @@ KEYS: tuple[Key, ...] = (
         "Winding resistance R (terminal, phase to phase); copper loss R i^2.", "positive"),
     Key("motor", "gearbox_efficiency", "per-joint", "-", 0.8, "0.8 (harmonic drive near rated load)",
         "Gearbox efficiency eta in i = tau_m / (G k_t eta) (1 = lossless).", "in (0, 1]"),
+    Key("defaults", "amplitude", "number", "rad", 0.2, "0.2 (sea-pin design: 0.1)",
+        "Amplitude target of the default excitation: the excite phase ends when the desired "
+        "amplitude (the largest joint excursion from q*) reaches it.", "positive"),
+    Key("defaults", "seed_direction", "direction", "-", "mode1", '"mode1" (the first intrinsic mode)',
+        'Direction e of the initial velocity seed dq_d(0) = epsilon e: an intrinsic mode ("mode1", '
+        '"mode2", ...) or one number per joint, e.g. [1.0, 1.0] moves the links in lockstep (the '
+        "paper's robots, SPEC section 9)."),
 )
 
 _BY_PATH = {k.path: k for k in KEYS}
@@ -224,7 +237,7 @@ def table_keys(table: str) -> tuple[Key, ...]:
 
 
 def file_tables() -> tuple[str, ...]:
-    """Names of the tables a file may hold at its top level: sea, controller, rest, motor."""
+    """Names of the tables a file may hold at its top level: sea, controller, rest, motor, defaults."""
     return tuple(dict.fromkeys(k.table for k in KEYS if k.table))
 
 
@@ -247,6 +260,8 @@ def _type_ok(kind: str, value: object, single: bool = False) -> bool:
         return isinstance(value, str)
     if kind == "number":
         return _is_number(value)
+    if kind == "direction":
+        return _is_numbers(value) or (isinstance(value, str) and value.startswith("mode"))
     if kind == "names":
         return isinstance(value, list) and all(isinstance(v, str) for v in value)
     if kind == "range":

@@ -49,7 +49,7 @@ from ..engine.results import RunResult
 from ..errors import ConfigurationError, SeaPinError, describe
 from ..laws.generator import Seed
 from ..laws.threshold import REACH_TOLERANCE, mode_direction, period_amplitude, turning_points
-from .experiment import DEFAULT_AMPLITUDE, Experiment, available_laws
+from .experiment import Experiment, available_laws
 from .plant_error import PlantError
 
 #: A run is unbounded when a link strays beyond this many times the target from q*.
@@ -338,7 +338,7 @@ def compare_laws(robot: str | SeaRobot, laws: Sequence[str] = ("paper", "thresho
         raise ConfigurationError(f"laws {list(names)} name a law twice")
     base = Experiment(robot=robot)
     nominal = base.load_robot()
-    target = DEFAULT_AMPLITUDE.get(base.robot_name, 0.2) if amplitude is None else float(amplitude)
+    target = base.robot_defaults().amplitude_or() if amplitude is None else float(amplitude)
     if not np.isfinite(target) or target <= 0:
         raise ConfigurationError(f"amplitude={amplitude!r} must be a positive number of radians")
     plants = [nominal] + ([] if plant_error is None else plant_error.robots(nominal))

@@ -36,25 +36,24 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_vector, finite_or_none, frozen
+from .._validation import FloatArray, as_ranges, as_vector, finite_or_none, frozen
 from ..budget import check_work, samples
 from ..dynamics.model import SeaRobot
+from ..dynamics.robots import robot_defaults
 from ..dynamics.schedule import DampingSchedule, Phase
 from ..dynamics.shaping import intrinsic_modes, shape_robot
 from ..engine.loop import auto_substeps
 from ..errors import ConfigurationError, DivergenceError, ParameterError, RobotModelError
-from ..laws.generator import Seed
 from .experiment import Experiment, run_experiment
 
-#: Paper robots are excited along (1, 1) (SPEC §9); every other robot along its first mode.
-_PAPER_ROBOTS = ("paper-sim", "paper-hw")
 #: Amplitude trigger [rad] of ``sea-pin design`` for robots without a default amplitude
 #: (UR5, Panda): 0.2 rad takes the UR5's wrist_1 spring past its 0.3 rad deflection limit.
 DESIGN_AMPLITUDE = 0.1
 
 
 # ------------------------------------------------------------------ closed-form designs
-def _lambda0(robot: SeaRobot, lambda0: float | None) -> float:
+def target_lambda0(robot: SeaRobot, lambda0: float | None) -> float:
+    """The target eigenvalue [1/s^2]: ``lambda0`` if given (positive), else the robot's (eq. 22)."""
     if lambda0 is None:
         return shape_robot(robot).lambda0
     lam = float(lambda0)
@@ -75,7 +74,7 @@ def ideal_stiffness(robot: SeaRobot, lambda0: float | None = None) -> FloatArray
         lambda0: Target eigenvalue [1/s^2]; default: the robot's lambda0 with its current
             springs (eq. 22).
     """
-    lam = _lambda0(robot, lambda0)
+    lam = target_lambda0(robot, lambda0)
     G = robot.gravity_jacobian(robot.q_star)
     K_star = lam * robot.mass_matrix(robot.q_star) - 0.5 * (G + G.T)
     return frozen(0.5 * (K_star + K_star.T))
@@ -115,7 +114,7 @@ def one_mode_diagonal_stiffness(
         lambda0: Target eigenvalue [1/s^2] (default: the robot's own lambda0).
         bounds: Per-joint (low, high) stiffness [Nm/rad]; default (1e-6 * max diag K*, inf).
     """
-    lam = _lambda0(robot, lambda0)
+    lam = target_lambda0(robot, lambda0)
     n = robot.n
     M = robot.mass_matrix(robot.q_star)
     G = robot.gravity_jacobian(robot.q_star)
@@ -215,9 +214,15 @@ def mode_excitation_schedule(
     )
 
 
-def default_seed(robot_name: str) -> Seed:
-    """Seed of a design run: along (1, 1) for the paper robots (SPEC §9), else mode 1."""
-    return Seed(direction=(1.0, 1.0)) if robot_name in _PAPER_ROBOTS else Seed()
+def design_experiment(robot: str | SeaRobot) -> Experiment:
+    """The base experiment of a design study: the robot's default run, amplitude-triggered.
+
+    Its ``[defaults]`` amplitude and seed direction; the trigger :data:`DESIGN_AMPLITUDE` where
+    the parameter file gives no amplitude.
+    """
+    given = robot_defaults(robot).amplitude
+    schedule = None if given is not None else DampingSchedule.excite_sustain_stop(amplitude=DESIGN_AMPLITUDE)
+    return Experiment(robot=robot, schedule=schedule)
 
 
 # ------------------------------------------------------------------ optimiser
@@ -299,20 +304,9 @@ class DesignResult:
                    bounds=frozen(np.array(data["bounds"], float)))
 
 
-def _as_bounds(bounds: ArrayLike, n: int) -> FloatArray:
-    b = np.asarray(bounds, dtype=float)
-    if b.shape == (2,):
-        b = np.tile(b, (n, 1))
-    if b.shape != (n, 2):
-        raise ParameterError(
-            f"stiffness bounds have shape {b.shape}; expected (2,) for all joints or ({n}, 2) "
-            "per joint [Nm/rad]"
-        )
-    if not np.all(np.isfinite(b)) or np.any(b[:, 0] <= 0) or np.any(b[:, 1] <= b[:, 0]):
-        raise ParameterError(
-            f"stiffness bounds {b.tolist()} must be finite with 0 < low < high for each joint"
-        )
-    return frozen(b)
+def stiffness_bounds(bounds: ArrayLike, n: int) -> FloatArray:
+    """Per-joint stiffness bounds [Nm/rad] as a read-only (n, 2) array, 0 < low < high."""
+    return as_ranges(bounds, n, "stiffness bounds", "Nm/rad", positive=True, fix="give --bounds LO:HI")
 
 
 def evaluate_stiffness(
@@ -396,7 +390,7 @@ def optimise_stiffness(
     """
     base = robot if robot is not None else experiment.load_robot()
     n = base.n
-    b = _as_bounds(bounds, n)
+    b = stiffness_bounds(bounds, n)
     if int(grid_points) != grid_points or grid_points < 1:
         raise ParameterError(f"grid_points={grid_points!r} must be a positive integer")
     n_grid = int(grid_points) ** n
@@ -479,7 +473,7 @@ __all__ = [
     "DesignResult",
     "Evaluation",
     "coupling_share",
-    "default_seed",
+    "design_experiment",
     "evaluate_stiffness",
     "ideal_stiffness",
     "mode_excitation_schedule",

@@ -4,7 +4,8 @@ An experiment file::
 
     robot = "paper-sim"          # bundled name, or a parameter .toml / .urdf path
                                  # (relative paths are relative to this file)
-    law = "paper"                # "paper" (default) or "passive"
+    law = "paper"                # "paper" (default), "passive", or another law of
+                                 # available_laws(): "threshold", "nnm", ...
     duration = 10.0              # [s]
     substeps = 4                 # RK4 plant steps per controller sample (omit: automatic)
 
@@ -43,8 +44,8 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._validation import as_scalar, as_vector, reject_unknown
-from ..dynamics.model import SeaRobot
-from ..dynamics.robots import BUNDLED_ROBOTS, load_robot, read_toml
+from ..dynamics.model import RobotDefaults, SeaRobot, parse_direction
+from ..dynamics.robots import BUNDLED_ROBOTS, load_robot, read_toml, robot_defaults
 from ..dynamics.schedule import DampingSchedule
 from ..engine.loop import auto_substeps, simulate
 from ..engine.results import RunResult
@@ -85,12 +86,6 @@ SUMMARY_KEYS = (
     "motor_energy",
     "motor_loop_margin",
 )
-
-#: Default excitation amplitude targets [rad] of the bundled robots.
-DEFAULT_AMPLITUDE = {"paper-sim": 0.5, "paper-hw": 0.15, "ur5": 0.1, "panda": 0.1}
-
-#: Robots whose default seed direction is (1, 1): the paper excites along it (SPEC §9).
-LOCKSTEP_ROBOTS = ("paper-sim", "paper-hw")
 
 def available_laws() -> tuple[str, ...]:
     """Laws an experiment may name: "paper", "passive" and the laws of :mod:`sea_pin.laws`.
@@ -358,18 +353,21 @@ class Experiment:
         """The robot's short name (for defaults)."""
         return self.robot.name if isinstance(self.robot, SeaRobot) else str(self.robot)
 
+    def robot_defaults(self) -> RobotDefaults:
+        """The robot's ``[defaults]`` (read from its parameter file; the URDF is not loaded)."""
+        return robot_defaults(self.robot)
+
     def resolved_seed(self) -> Seed:
-        """The seed, or the default for this robot (see ``seed``)."""
+        """The seed, or the robot's default (its ``[defaults] seed_direction``, see ``seed``)."""
         if self.seed is not None:
             return self.seed
-        return Seed(direction=(1.0, 1.0)) if self.robot_name in LOCKSTEP_ROBOTS else Seed()
+        return Seed(direction=self.robot_defaults().seed_direction)
 
     def resolved_schedule(self) -> DampingSchedule:
-        """The schedule, or the robot's default excite-sustain-stop schedule."""
+        """The schedule, or the default excite-sustain-stop schedule to the robot's default amplitude."""
         if self.schedule is not None:
             return self.schedule
-        amp = DEFAULT_AMPLITUDE.get(self.robot_name, 0.2)
-        return DampingSchedule.excite_sustain_stop(amplitude=amp)
+        return DampingSchedule.excite_sustain_stop(amplitude=self.robot_defaults().amplitude_or())
 
     def plant_robot(self, robot: SeaRobot) -> SeaRobot:
         """The plant a single run of this experiment drives: ``robot`` perturbed by ``plant_error``.
@@ -403,18 +401,7 @@ def _seed(table: Any) -> Seed:
     if not isinstance(table, Mapping):
         raise ConfigurationError(f"seed={table!r}: expected a [seed] table with epsilon and direction")
     reject_unknown(table, ("epsilon", "direction"), "[seed]", error=ConfigurationError)
-    d = table.get("direction", "mode1")
-    hint = "use a list of numbers or 'mode1', 'mode2', ..."
-    if isinstance(d, str):
-        if not d.startswith("mode") or not d[4:].isdigit() or int(d[4:]) < 1:
-            raise ConfigurationError(f"seed direction {d!r}: {hint}")
-        d = None if d == "mode1" else int(d[4:]) - 1
-    elif isinstance(d, list):
-        d = tuple(as_scalar(x, "seed direction", error=ConfigurationError) for x in d)
-    elif isinstance(d, int) and not isinstance(d, bool) and d >= 0:
-        pass  # an intrinsic mode's index, 0 = the first
-    else:
-        raise ConfigurationError(f"seed direction {d!r}: {hint}")
+    d = parse_direction(table.get("direction", "mode1"), "seed direction", error=ConfigurationError)
     return Seed(as_scalar(table.get("epsilon", 1e-3), "seed epsilon [rad/s]", positive=True,
                           error=ConfigurationError), d)
 

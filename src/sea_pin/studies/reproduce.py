@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 from .._validation import FloatArray, finite_or_none
 from ..dynamics.nnm import HeldMotorSystem, nnm_family
 from ..dynamics.oscillator import linear_period
+from ..dynamics.robots import robot_defaults
 from ..dynamics.schedule import DampingSchedule
 from ..dynamics.shaping import shape_robot
 from ..engine.loop import simulate
@@ -50,7 +51,7 @@ from ..laws.nnm import (
     linear_energy,
     with_energy,
 )
-from .experiment import DEFAULT_AMPLITUDE, Experiment, run_experiment
+from .experiment import Experiment, run_experiment
 from .sweep import SweepResult, run_sweep
 
 #: Table 1's stiffness range of the simulation model [Nm/rad].
@@ -75,10 +76,10 @@ AMPLITUDES = (0.25, 0.5, 0.75, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9,
 QUICK_AMPLITUDES = (0.5, 1.0, 1.5, 2.0)
 
 #: Amplitude target [rad] of the sweep and the Fig. 6 operating point (Experiment default).
-SIM_AMPLITUDE = DEFAULT_AMPLITUDE["paper-sim"]
+SIM_AMPLITUDE = robot_defaults("paper-sim").amplitude_or()
 
 #: Amplitude target [rad] of the Fig. 7 run (Experiment default of paper-hw).
-HW_AMPLITUDE = DEFAULT_AMPLITUDE["paper-hw"]
+HW_AMPLITUDE = robot_defaults("paper-hw").amplitude_or()
 
 #: Feed-forward holds the Fig. 6 operating point is rerun with (side note to the default
 #: continuous feed-forward, see :class:`sea_pin.studies.experiment.Experiment`).

@@ -676,6 +676,10 @@ class _Writer:
                 return _num(sc.rate_hz), True, f"{RATE_HZ:g} Hz, or {RATE_PER_LOOP:g} samples per motor loop"
             case "rest.q_star":
                 return _per_joint(sc.q_star, sc.joints), True, sc.rest_rule
+            case "defaults.amplitude":
+                return _num(k.default), False, "the schema default: give your robot's operating amplitude"
+            case "defaults.seed_direction":
+                return _str(k.default), False, "the schema default"
             case _:  # [motor]: the schema's assumed defaults, written out
                 return _num(k.default), True, "the schema default (an assumption)"
 
