@@ -181,3 +181,11 @@ def test_generator_divergence_exits_3(tmp_path, capsys):
     code = main(["simulate", "--robot", "paper-hw", "--xi", "-50", "--duration", "1", "--out", str(out)])
     assert "trajectory generator diverged" in capsys.readouterr().err
     assert code == 3 and not out.exists()
+
+
+def test_the_cli_docstring_names_every_command():
+    import sea_pin.cli as cli
+
+    assert cli.__doc__ is not None
+    missing = [name for name in cli.COMMANDS if f"``{name}``" not in cli.__doc__]
+    assert missing == []

@@ -258,7 +258,7 @@ def test_index_renders(site, browser):
     assert img.std() > 10 and content_pixels(img) > MIN_CONTENT_PIXELS, "blank index page"
     assert check_images(browser, "index") >= 1  # the Fig. 7 analogue
     nav = browser.evaluate("[...document.querySelectorAll('.sidebar-tree a')].map(a => a.textContent)")
-    for entry in ("Method", "Notebooks", "Command line", "API reference"):
+    for entry in ("Method", "Notebooks", "Architecture", "Command line", "API reference"):
         assert any(entry in text for text in nav), f"{entry!r} missing from the navigation {nav}"
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sea_pin import DampingSchedule, Phase, Seed, TrajectoryGenerator, load_robot, shape_robot
-from sea_pin.dynamics.schedule import desired_amplitude, smoothstep5
+from sea_pin.dynamics.envelope import desired_amplitude
+from sea_pin.dynamics.ramps import smoothstep5
 from sea_pin.errors import ConfigurationError, ParameterError
 from sea_pin.laws.base import DesiredTrajectory
 from sea_pin.laws.generator import per_mode_acceleration, per_mode_jerk

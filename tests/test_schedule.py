@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from sea_pin.dynamics.schedule import DampingSchedule, Phase, ramp_transition, smoothstep5
+from sea_pin.dynamics.ramps import ramp_transition, smoothstep5
+from sea_pin.dynamics.schedule import DampingSchedule, Phase
 
 
 def _solve(xi_from, xi_to, w0, ramp):

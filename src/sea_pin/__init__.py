@@ -28,12 +28,13 @@ Each layer imports only the layers before it (helpers such as :mod:`sea_pin.erro
 
 from . import io as io
 from ._version import __version__ as __version__
+from .dynamics.envelope import desired_amplitude, envelope_amplitude
 from .dynamics.model import SeaRobot
 from .dynamics.nnm import HeldMotorSystem, NnmFamily, NnmOrbit, brake_orbit, nnm_family
 from .dynamics.parameters import SeaParameters
 from .dynamics.plant import FlexibleJointPlant
 from .dynamics.robots import bundled_robot_names, load_robot
-from .dynamics.schedule import DampingSchedule, Phase, desired_amplitude, envelope_amplitude
+from .dynamics.schedule import DampingSchedule, Phase
 from .dynamics.shaping import (
     Shaping,
     desired_stiffness,
@@ -43,8 +44,9 @@ from .dynamics.shaping import (
     motor_loop_margin,
     shape_robot,
 )
+from .engine.checkpoint import Checkpoint
 from .engine.desired import TrajectoryGenerator
-from .engine.loop import Checkpoint, simulate
+from .engine.loop import simulate
 from .engine.metrics import (
     Metrics,
     eigenvalue_variation,

@@ -1,6 +1,7 @@
-"""Command-line interface: ``sea-pin simulate | modes | sweep | reproduce | view | design | init-params``.
+"""Command-line interface: ``sea-pin COMMAND``, one module per sub-command of :data:`COMMANDS`.
 
-One module per sub-command, each with ``add_arguments(parser)`` and ``run(args) -> exit code``.
+``simulate``, ``modes``, ``sweep``, ``reproduce``, ``view``, ``design``, ``init-params``,
+``nnm`` and ``compare``: each module has ``add_arguments(parser)`` and ``run(args) -> exit code``.
 Bad input ends with a one-line ``sea-pin: error: ...`` message and the error's exit code
 (:attr:`sea_pin.errors.SeaPinError.exit_code`: 2, or 3 for a diverged simulation), never a
 traceback. Every option's help states its default (:class:`HelpFormatter`), and values that

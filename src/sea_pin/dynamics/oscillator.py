@@ -5,7 +5,7 @@ linear oscillators in e = q_d - q*: :math:`\ddot e = -2\xi\sqrt{\lambda_0}\,\dot
 :func:`acceleration` is that formula, :func:`jerk` and :func:`snap` its time derivatives with a
 time-varying xi, and :func:`linear_period` its undamped period 2 pi / sqrt(lambda0). The
 generator (:mod:`sea_pin.laws.generator`) integrates it; the damping schedule
-(:func:`sea_pin.dynamics.schedule.ramp_transition`) maps it over a ramp.
+(:func:`sea_pin.dynamics.ramps.ramp_transition`) maps it over a ramp.
 """
 
 from __future__ import annotations

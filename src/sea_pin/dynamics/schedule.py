@@ -12,71 +12,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, no_type_check
+from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._jit import jit, jitable
 from .._validation import FloatArray, as_scalar, reject_unknown
 from ..errors import ConfigurationError
-from .oscillator import acceleration, linear_period
-from .rk4 import STAGE_TIMES, rk4_step
-
-
-def smoothstep5(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Quintic ramp 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives (elementwise).
-
-    Value, slope and curvature are continuous at both ends (C^2); s is clipped to [0, 1]
-    (:func:`quintic`).
-    """
-    return quintic(np.clip(np.asarray(s, dtype=float), 0.0, 1.0))
-
-
-@jitable
-def quintic(u: Any) -> Any:
-    """10u^3 - 15u^4 + 6u^5 and its first two derivatives at u in [0, 1] (arrays or numbers)."""
-    u2 = u * u
-    return (
-        u2 * u * (10.0 - 15.0 * u + 6.0 * u2),
-        30.0 * u2 * (1.0 - u) * (1.0 - u),
-        60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
-    )
-
-
-@jitable
-def ramped_xi(
-    t: float, switch: float, ramp: float, xi_from: float, target: float
-) -> tuple[float, float, float]:
-    """xi, its rate and curvature at time t [s] on a ramp from ``xi_from`` (at ``switch``) to ``target``.
-
-    The quintic (:func:`quintic`) over ``ramp`` > 0 seconds; the target after it.
-    """
-    s, ds, dds = quintic(min(max((t - switch) / ramp, 0.0), 1.0))
-    diff = target - xi_from
-    return xi_from + s * diff, (ds / ramp) * diff, (dds / (ramp * ramp)) * diff
-
-
-@jit
-@no_type_check
-def _ramps(tt, switch, ramp, has_from, xi_from, target, out):  # pragma: no cover (compiled)
-    """xi, rate, curvature (3, T, nb, n) at times tt (T,): on a ramp while one lasts, else the target."""
-    nb, n = target.shape
-    for a in range(tt.shape[0]):
-        t = tt[a]
-        for b in range(nb):
-            r = ramp[b]
-            on = has_from[b] and r > 0.0 and t < switch[b] + r
-            for i in range(n):
-                if on:
-                    out[0, a, b, i], out[1, a, b, i], out[2, a, b, i] = ramped_xi(
-                        t, switch[b], r, xi_from[b, i], target[b, i]
-                    )
-                else:
-                    out[0, a, b, i] = target[b, i]
-                    out[1, a, b, i] = 0.0
-                    out[2, a, b, i] = 0.0
+from .envelope import trigger_amplitudes
+from .oscillator import linear_period
+from .ramps import ramp_transition, ramp_values
 
 
 @dataclass(frozen=True)
@@ -433,7 +378,7 @@ class ScheduleState:
             zero = np.zeros(shape)
             return np.broadcast_to(target, shape), zero, zero
         out = np.empty((3,) + shape)
-        _ramps(tt.reshape(-1), self.switch, self.ramp, self.has_from, self.xi_from, target,
+        ramp_values(tt.reshape(-1), self.switch, self.ramp, self.has_from, self.xi_from, target,
                out.reshape((3, -1) + target.shape))
         return out[0], out[1], out[2]
 
@@ -473,7 +418,7 @@ class ScheduleState:
         else:  # the envelope at the current xi (of the first mode)
             xi_now = np.ascontiguousarray(self.xi(t)[0][:, 0])
         out = np.empty(len(systems))
-        _trigger_amplitudes(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(de, dtype=float),
+        trigger_amplitudes(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(de, dtype=float),
                             np.asarray(systems, dtype=np.int64), self.index, use, xi_next, phi, xi_now,
                             self._lambda_envelope, out)
         return out
@@ -591,110 +536,3 @@ class ScheduleState:
         self._ramp_end = float(state["ramp_end"])  # type: ignore[arg-type]
         self.switches = int(state["switches"])  # type: ignore[call-overload]
         self._update_checks(np.arange(self.nb))
-
-
-#: RK4 steps over one ramp in :func:`ramp_transition`.
-RAMP_TRANSITION_STEPS = 400
-
-
-def ramp_transition(xi_from: float, xi_to: float, omega0: ArrayLike, ramp: ArrayLike) -> FloatArray:
-    """State-transition matrix of e'' = -2 xi(s) w0 e' - w0^2 e across one quintic ramp.
-
-    With equal xi the generator is n copies of this linear oscillator (eq. 21), so
-    (e, de/dt) at the ramp's end = Phi (e, de/dt) at its start, for every joint. xi(s) goes
-    from ``xi_from`` to ``xi_to`` along :func:`smoothstep5` over ``ramp`` seconds; Phi is
-    integrated with :data:`RAMP_TRANSITION_STEPS` RK4 steps of the generator's own
-    acceleration (:func:`sea_pin.dynamics.oscillator.acceleration`).
-
-    Args:
-        xi_from: Damping ratio before the ramp.
-        xi_to: Damping ratio after it.
-        omega0: Natural frequency sqrt(lambda0) [rad/s], scalar or array (one per system).
-        ramp: Ramp length [s], broadcastable with ``omega0``, positive.
-
-    Returns:
-        Phi with shape ``broadcast(omega0, ramp).shape + (2, 2)``. Elementwise arithmetic
-        only, so one system's Phi is the same whether computed alone or in a batch.
-    """
-    w0, T = np.broadcast_arrays(np.asarray(omega0, dtype=float), np.asarray(ramp, dtype=float))
-    h = T / RAMP_TRANSITION_STEPS
-    lam = (w0 * w0)[..., None]
-    w = w0[..., None]
-    Y = np.zeros(w0.shape + (2, 2))
-    Y[..., 0, 0] = Y[..., 1, 1] = 1.0
-    hh = h[..., None, None]
-    for k in range(RAMP_TRANSITION_STEPS):
-        s0 = k * h
-
-        def rate(j: int, Yj: FloatArray, s0: FloatArray = s0) -> FloatArray:
-            u = smoothstep5((s0 + STAGE_TIMES[j] * h) / T)[0]
-            xi = (xi_from + (xi_to - xi_from) * u)[..., None]
-            return np.stack((Yj[..., 1, :], acceleration(Yj[..., 0, :], Yj[..., 1, :], xi, w, lam)), axis=-2)
-
-        Y = rk4_step(Y, hh, rate)
-    return Y
-
-
-def envelope_amplitude(
-    q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: ArrayLike, xi: ArrayLike = 0.0
-) -> FloatArray:
-    r"""Per-joint oscillation amplitude of the desired motion at damping ratio xi [rad].
-
-    .. math:: a_i = \sqrt{e_i^2 + \big((\dot e_i + \xi\omega_0 e_i)/\omega_d\big)^2},
-        \quad e = q_d - q^*, \ \omega_0 = \sqrt{\lambda_0}, \ \omega_d = \omega_0\sqrt{1-\xi^2}
-
-    For xi = 0 it is SPEC §3's a_i (:func:`desired_amplitude`), the invariant of the undamped
-    oscillator. For constant |xi| < 1 it is the exact envelope A exp(-xi omega0 t) of the damped
-    one (eq. 21): it grows smoothly, where a_i grows in steps with plateaus at the turning
-    points. |xi| >= 1 falls back to a_i.
-
-    ``lambda0`` and ``xi`` may be arrays that broadcast against ``q_d`` (one value per sample
-    or per system); every element gets the scalar formula's value.
-    """
-    e = np.asarray(q_d, float) - np.asarray(q_star, float)
-    return _envelope(e, np.asarray(dq_d, float), np.asarray(lambda0, float), np.asarray(xi, float))
-
-
-@jitable
-def envelope(e: float, de: float, lambda0: float, xi: float) -> float:
-    """One joint's :func:`envelope_amplitude` from e = q_d - q* [rad] and de = dq_d [rad/s]."""
-    if xi != 0.0 and abs(xi) < 1.0:
-        w0 = np.sqrt(lambda0)
-        z = (de + xi * w0 * e) / (w0 * np.sqrt(1.0 - xi * xi))
-        return np.sqrt(e * e + z * z)
-    return np.sqrt(e * e + de * de / lambda0)
-
-
-#: :func:`envelope` as a compiled ufunc (broadcasting, elementwise).
-_envelope = numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True)(envelope)
-
-
-@jit
-@no_type_check
-def _trigger_amplitudes(e, de, systems, index, use, xi_next, phi, xi_now, lam, out):  # pragma: no cover
-    """max_i envelope of each selected system (see ScheduleState.trigger_amplitude), (S,).
-
-    Where ``use[phase]``, (e, de) first goes through the ramp's transition ``phi[phase, b]`` and
-    the envelope takes the next phase's xi; else the current xi ``xi_now[b]``. NaN propagates.
-    """
-    for r in range(systems.shape[0]):
-        b = systems[r]
-        p = index[b]
-        xi = xi_next[p] if use[p] else xi_now[b]
-        best = -np.inf
-        for i in range(e.shape[1]):
-            ee, dd = e[r, i], de[r, i]
-            if use[p]:
-                ee, dd = (phi[p, b, 0, 0] * ee + phi[p, b, 0, 1] * dd,
-                          phi[p, b, 1, 0] * ee + phi[p, b, 1, 1] * dd)
-            a = envelope(ee, dd, lam[b], xi)
-            if np.isnan(a) or a > best:
-                best = a
-        out[r] = best
-
-
-def desired_amplitude(q_d: ArrayLike, dq_d: ArrayLike, q_star: ArrayLike, lambda0: float) -> FloatArray:
-    """Per-joint amplitude a_i = sqrt((q_d,i - q*_i)^2 + dq_d,i^2 / lambda0) [rad] (SPEC §3)."""
-    e = np.asarray(q_d, float) - np.asarray(q_star, float)
-    dq = np.asarray(dq_d, float)
-    return np.sqrt(e * e + dq * dq / lambda0)

@@ -1,7 +1,8 @@
 """The closed-loop engine: one loop for single runs and batches (see :mod:`sea_pin.engine.loop`)."""
 
 from .backend import Backend
-from .loop import Checkpoint, Engine, auto_substeps, make_systems, simulate
+from .checkpoint import Checkpoint
+from .loop import Engine, auto_substeps, make_systems, simulate
 from .results import RunResult, Trajectory
 
 __all__ = [

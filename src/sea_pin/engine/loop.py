@@ -18,17 +18,13 @@ from __future__ import annotations
 
 import contextlib
 import math
-import pickle
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
 from functools import partial
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write
 from .._validation import FloatArray
 from ..budget import check_memory, check_work, samples
 from ..dynamics.model import SeaRobot
@@ -39,6 +35,7 @@ from ..errors import ConfigurationError, DivergenceError, ParameterError, SeaPin
 from ..laws.base import Command, Controller, PlantState, Systems
 from ..laws.pd import motor_torque
 from .backend import Backend
+from .checkpoint import Checkpoint
 from .metrics import INTERVAL_FIELDS, Accumulator, EnergyAccumulator
 from .results import RunResult, Trajectory
 
@@ -106,36 +103,6 @@ def auto_substeps(robot: SeaRobot) -> float:
     dt = robot.params.dt
     ratios = (dt * w_free / PASSIVE_H_OMEGA, dt * w_held / HELD_H_OMEGA)
     return float(max(1, *(math.ceil(r) if math.isfinite(r) else math.inf for r in ratios)))
-
-
-@dataclass(frozen=True)
-class Checkpoint:
-    """Where and how often the engine saves its state, to resume a killed run.
-
-    Attributes:
-        path: The checkpoint file (written atomically; read back if it exists).
-        every: Least wall-clock time between two saves [s] (default 30).
-        key: Anything that identifies the run (a checkpoint with another key is ignored).
-    """
-
-    path: Path
-    every: float = 30.0
-    key: str = ""
-
-    def load(self) -> dict[str, Any] | None:
-        """The saved state, or ``None`` if there is none for this key."""
-        if not self.path.is_file():
-            return None
-        with self.path.open("rb") as fh:
-            state = pickle.load(fh)
-        return state if state.get("key") == self.key else None
-
-    def save(self, state: dict[str, Any]) -> None:
-        """Write ``state`` atomically (a private temporary name: two writers cannot mix their bytes)."""
-        atomic_write(
-            self.path,
-            lambda fh: pickle.dump({**state, "key": self.key}, fh, protocol=pickle.HIGHEST_PROTOCOL),
-        )
 
 
 def _robots(robots: SeaRobot | Sequence[SeaRobot], name: str) -> tuple[SeaRobot, ...]:

@@ -32,11 +32,12 @@ import pinocchio as pin
 
 from .._jit import jit
 from .._validation import FloatArray, as_vector
+from ..dynamics.envelope import envelope_amplitude
 from ..dynamics.model import SeaRobot
 from ..dynamics.oscillator import acceleration, jerk, snap
 from ..dynamics.plant import DIVERGENCE_BOUND
 from ..dynamics.rk4 import STAGE_TIMES, rk4_step
-from ..dynamics.schedule import DampingSchedule, ScheduleState, envelope_amplitude
+from ..dynamics.schedule import DampingSchedule, ScheduleState
 from ..dynamics.shaping import Shaping, intrinsic_modes
 from ..errors import ConfigurationError, GeneratorDivergenceError, ParameterError, SeaPinError
 from .base import Systems

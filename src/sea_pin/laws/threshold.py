@@ -17,7 +17,7 @@ passes the threshold :math:`-\sigma\tau_\mathrm{th}` (:func:`switch_due`): the s
 stretched against the motor's side, the link has swung past the motor's position. The two
 thresholds :math:`\mp\tau_\mathrm{th}` are a hysteresis band, and each switch moves the torque
 away from the next one, so there is no chattering. A switch moves the set-point along the
-quintic ramp (C², :func:`~sea_pin.dynamics.schedule.smoothstep5`) over a switching time
+quintic ramp (C², :func:`~sea_pin.dynamics.ramps.smoothstep5`) over a switching time
 :math:`T_s` (default a quarter of the linear period), starting at the crossing time
 interpolated between the samples (so that the switch does not jitter with the sample grid),
 and the motor PD of eq. (19) tracks it with the holding torque :math:`g(q^*)`
@@ -68,7 +68,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_scalar, as_vector, finite_or_none, reject_unknown
 from ..dynamics.oscillator import linear_period
-from ..dynamics.schedule import smoothstep5
+from ..dynamics.ramps import smoothstep5
 from ..dynamics.shaping import Shaping
 from ..errors import ConfigurationError, ParameterError
 from .base import Controller, LawSettings, PlantState, Systems
@@ -241,7 +241,7 @@ def set_point(level_from: FloatArray, level_to: FloatArray, t_switch: FloatArray
               t: float) -> tuple[FloatArray, FloatArray]:
     """Position along the mode [rad] and its rate [rad/s] of a set-point moving from one level to another.
 
-    The quintic ramp (:func:`~sea_pin.dynamics.schedule.smoothstep5`) over ``switch_time``
+    The quintic ramp (:func:`~sea_pin.dynamics.ramps.smoothstep5`) over ``switch_time``
     from ``t_switch``; arrays (nb,).
     """
     s, ds, _ = smoothstep5((t - t_switch) / switch_time)

@@ -80,12 +80,14 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
     return atomic_write(path, lambda f: fig.savefig(f, dpi=dpi, format=fmt))
 
 
-def _finish_time_axes(axes: Any, result: RunResult) -> None:
-    """Shade the phases, add a legend and a grid on every time-series axis."""
-    for ax in axes:
+def _finish_time_axes(axes: Any, result: RunResult, ylabels: Sequence[str]) -> None:
+    """Label the stacked time-series axes (time on the last), shade the phases, add legends and grids."""
+    for ax, label in zip(axes, ylabels, strict=True):
+        ax.set_ylabel(label)
         _shade_phases(ax, result)
         ax.legend(loc="upper left", fontsize=7, ncols=4)
         ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
 
 
 def simulation_panels(result: RunResult, *, title: str | None = None) -> Figure:
@@ -115,12 +117,8 @@ def simulation_panels(result: RunResult, *, title: str | None = None) -> Figure:
     lam0 = float(result.summary["lambda0"])
     ax_lam.plot(t, result.lambda1, color="C2", lw=1.2, label=r"$\lambda_1(K, M(q(t)))$")
     ax_lam.axhline(lam0, color="k", lw=0.8, ls="--", label=r"$\lambda_0$")
-    ax_q.set_ylabel("position [rad]")
-    ax_v.set_ylabel("velocity [rad/s]")
-    ax_xi.set_ylabel(r"$\xi$ [-]")
-    ax_lam.set_ylabel(r"$\lambda_1$ [1/s$^2$]")
-    ax_lam.set_xlabel("time [s]")
-    _finish_time_axes(axes[:, 0], result)
+    _finish_time_axes(axes[:, 0], result,
+                      ("position [rad]", "velocity [rad/s]", r"$\xi$ [-]", r"$\lambda_1$ [1/s$^2$]"))
     s = result.summary
     fig.suptitle(title or (
         rf"$\alpha$ = {s['alpha']:.3f}, $\beta$ = {float(s['beta']):.3f}, "
@@ -157,12 +155,8 @@ def hardware_panels(result: RunResult, *, title: str | None = None) -> Figure:
                    label=f"$q_{i + 1} - q_{{d,{i + 1}}}$")
         ax_eth.plot(t, result.theta[:, i] - desired.theta_d[:, i], color=color, lw=1.0,
                     label=rf"$\theta_{i + 1} - \theta_{{d,{i + 1}}}$")
-    ax_q.set_ylabel("link [rad]")
-    ax_th.set_ylabel("motor [rad]")
-    ax_eq.set_ylabel("link error [rad]")
-    ax_eth.set_ylabel("motor error [rad]")
-    ax_eth.set_xlabel("time [s]")
-    _finish_time_axes(axes[:, 0], result)
+    _finish_time_axes(axes[:, 0], result,
+                      ("link [rad]", "motor [rad]", "link error [rad]", "motor error [rad]"))
     s = result.summary
     fig.suptitle(title or (
         f"max |q - q_d| = {s['max_link_tracking_error']:.2e} rad, "
@@ -218,12 +212,8 @@ def run_panels(result: RunResult, *, title: str | None = None) -> Figure:
             if limit is not None and np.max(np.abs(x)) >= NEAR_LIMIT * limit:
                 ax.axhline(limit, color=color, lw=0.8, ls=":")
                 ax.axhline(-limit, color=color, lw=0.8, ls=":")
-    ax_q.set_ylabel("position [rad]")
-    ax_v.set_ylabel("velocity [rad/s]")
-    ax_d.set_ylabel("deflection [rad]")
-    ax_tau.set_ylabel("motor torque [Nm]")
-    ax_tau.set_xlabel("time [s]")
-    _finish_time_axes(axes[:, 0], result)
+    _finish_time_axes(axes[:, 0], result,
+                      ("position [rad]", "velocity [rad/s]", "deflection [rad]", "motor torque [Nm]"))
 
     def num(x: float | None) -> str:
         return "n/a" if x is None else f"{x:.3f}"

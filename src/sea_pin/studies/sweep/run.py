@@ -31,7 +31,8 @@ from ..._io import atomic_write, atomic_write_text
 from ..._validation import FloatArray
 from ...budget import check_work, samples
 from ...dynamics.model import SeaRobot
-from ...engine.loop import Checkpoint, simulate
+from ...engine.checkpoint import Checkpoint
+from ...engine.loop import simulate
 from ...engine.results import RunResult
 from ...errors import ConfigurationError, ParameterError, SeaPinError
 from ...laws.motor_filter import filter_substeps
