@@ -1,4 +1,4 @@
-"""Command-line interface: ``sea-pin COMMAND``, one module per sub-command of :data:`COMMANDS`.
+"""Command-line interface: ``sea-pin COMMAND``, one module per sub-command of ``COMMANDS``.
 
 ``simulate``, ``modes``, ``sweep``, ``reproduce``, ``view``, ``design``, ``init-params``,
 ``nnm`` and ``compare``: each module has ``add_arguments(parser)`` and ``run(args) -> exit code``.

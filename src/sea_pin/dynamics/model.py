@@ -38,7 +38,7 @@ def parse_direction(value: Any, where: str, error: type[SeaPinError] = Parameter
     """A direction as files write it: "modeN" (N = 1, 2, ...), a list of numbers, or a mode index.
 
     Raises:
-        ``error``: Anything else, naming ``where``.
+        ParameterError: Anything else, naming ``where`` (or the class given as ``error``).
     """
     hint = "use a list of numbers or 'mode1', 'mode2', ..."
     if isinstance(value, str):

@@ -333,5 +333,5 @@ def check_declared_joints(declared: Sequence[str], names: Sequence[str], source:
 
 
 def as_joint_range(value: ArrayLike, n: int, name: str = "joint_range") -> FloatArray:
-    """Joint ranges [rad] as a read-only (n, 2) array (:func:`~sea_pin._validation.as_ranges`)."""
+    """Joint ranges [rad] as a read-only (n, 2) array: one pair each (or one for all), lo < hi."""
     return as_ranges(value, n, name, "rad")

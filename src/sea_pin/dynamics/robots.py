@@ -46,7 +46,10 @@ def urdf_dir() -> Path:
 
 
 def bundled_robot_names() -> list[str]:
-    """Short names accepted by :func:`load_robot`: one per parameter file of :func:`urdf_dir`."""
+    """Short names accepted by :func:`~sea_pin.load_robot`: one per bundled parameter file.
+
+    The files are those of :func:`~sea_pin.dynamics.robots.urdf_dir`.
+    """
     return list(BUNDLED_ROBOTS)
 
 
